@@ -1,0 +1,97 @@
+"""``qball-sitl``: run the Qball-X4 plant as a MAVLink 2 endpoint over UDP (SPEC 7.1)."""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import os
+import sys
+from typing import NoReturn
+
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")  # 2 BLAS threads on 2 cores: 4-5x worse p99
+
+import numpy as np  # noqa: E402
+
+from sitl import scenario as scenario_mod  # noqa: E402
+from sitl.endpoint import PlantEndpoint, TimeMode  # noqa: E402
+from sitl.errors import ConfigError  # noqa: E402
+from sitl.link import UdpServer, parse_listen_url  # noqa: E402
+from sitl.plant import Plant  # noqa: E402
+from sitl.scenario import Failsafe  # noqa: E402
+from sitl.server import Stop, run  # noqa: E402
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message: str) -> NoReturn:
+        self.exit(2, f"{self.prog}: error: {message} (see --help)\n")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = _Parser(
+        prog="qball-sitl",
+        description="Software-in-the-loop Quanser Qball-X4 quadrotor speaking MAVLink 2 over UDP. "
+        "Takes motor PWM as SERVO_OUTPUT_RAW, returns ATTITUDE and LOCAL_POSITION_NED.",
+    )
+    p.add_argument("--listen", default="udpin:127.0.0.1:14560", metavar="URL",
+                   help="where to bind, udpin:HOST:PORT (port 0: any free port; default %(default)s)")
+    mode = p.add_mutually_exclusive_group()
+    mode.add_argument("--lockstep", dest="realtime", action="store_false", default=False,
+                      help="one SERVO_OUTPUT_RAW advances the physics one period (default)")
+    mode.add_argument("--realtime", dest="realtime", action="store_true",
+                      help="run at 200 Hz on the wall clock with zero-order hold")
+    p.add_argument("--scenario", metavar="FILE", help="scenario TOML (default: hover 0.5 m up)")
+    p.add_argument("--seed", type=int, metavar="N", help="sensor-noise seed (overrides the scenario)")
+    p.add_argument("--no-truth", action="store_true", help="do not publish ground truth")
+    p.add_argument("--link-timeout-s", type=float, metavar="S",
+                   help="real time: silence after which the link is declared lost")
+    p.add_argument("--failsafe", choices=[f.value for f in Failsafe],
+                   help="real time: what to do on link loss")
+    return p
+
+
+def configure(args: argparse.Namespace) -> scenario_mod.PlantScenario:
+    """The scenario with the command line's overrides applied."""
+    sc = scenario_mod.load(args.scenario) if args.scenario else scenario_mod.PlantScenario()
+    if args.seed is not None:
+        if args.seed < 0:
+            raise ConfigError(f"--seed must be >= 0, got {args.seed}")
+        sc = dataclasses.replace(sc, seed=args.seed)
+    opts = sc.options
+    if args.no_truth:
+        opts = dataclasses.replace(opts, publish_truth=False)
+    if args.link_timeout_s is not None:
+        if not args.link_timeout_s > 0:
+            raise ConfigError(f"--link-timeout-s must be > 0, got {args.link_timeout_s}")
+        opts = dataclasses.replace(opts, link_timeout_s=args.link_timeout_s)
+    if args.failsafe is not None:
+        opts = dataclasses.replace(opts, failsafe=Failsafe(args.failsafe))
+    return dataclasses.replace(sc, options=opts)
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        host, port = parse_listen_url(args.listen)
+        sc = configure(args)
+        link = UdpServer(host, port)
+    except ConfigError as exc:
+        print(f"qball-sitl: error: {exc}", file=sys.stderr)
+        return 2
+    mode = TimeMode.REALTIME if args.realtime else TimeMode.LOCKSTEP
+    endpoint = PlantEndpoint(Plant(sc, np.random.default_rng(sc.seed)), mode, sc.options)
+    stop = Stop()
+    stop.install()
+    bound_host, bound_port = link.address
+    print(f"qball-sitl: listening on udpin:{bound_host}:{bound_port} ({mode.value}, "
+          f"scenario {sc.name}, seed {sc.seed})", flush=True)
+    try:
+        run(endpoint, link, stop)
+    finally:
+        link.close()
+        print(f"qball-sitl: stopped after {endpoint.steps} steps (t={endpoint.plant.t_s:.3f} s); "
+              f"{endpoint.counters.summary()}", file=sys.stderr, flush=True)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

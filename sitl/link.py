@@ -1,0 +1,64 @@
+"""UDP transport for the plant: bind (``udpin``), receive datagrams, reply to peers."""
+
+from __future__ import annotations
+
+import select
+import socket
+
+from sitl.errors import ConfigError
+
+MAX_DATAGRAM = 65535
+
+
+def parse_listen_url(url: str) -> tuple[str, int]:
+    """``udpin:HOST:PORT`` (or ``udp:``, as mavutil reads it) to ``(host, port)``."""
+    scheme, _, rest = url.partition(":")
+    host, _, port_text = rest.rpartition(":")
+    if scheme not in ("udpin", "udp") or not host or not port_text.isdigit():
+        raise ConfigError(f"--listen {url!r}: expected udpin:HOST:PORT, e.g. udpin:127.0.0.1:14560")
+    port = int(port_text)
+    if port > 65535:
+        raise ConfigError(f"--listen {url!r}: port must be 0..65535")
+    return host, port
+
+
+class UdpServer:
+    """A bound UDP socket; port 0 picks a free ephemeral port."""
+
+    def __init__(self, host: str, port: int) -> None:
+        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        try:
+            self.sock.bind((host, port))
+        except OSError as exc:
+            self.sock.close()
+            raise ConfigError(f"cannot bind udpin:{host}:{port} ({exc.strerror})") from None
+        self.sock.setblocking(False)
+
+    @property
+    def address(self) -> tuple[str, int]:
+        host, port = self.sock.getsockname()
+        return host, port
+
+    def recv(self, timeout_s: float) -> list[tuple[bytes, tuple[str, int]]]:
+        """Wait up to ``timeout_s`` for traffic, then drain every queued datagram."""
+        ready, _, _ = select.select([self.sock], [], [], max(timeout_s, 0.0))
+        out: list[tuple[bytes, tuple[str, int]]] = []
+        if not ready:
+            return out
+        while True:
+            try:
+                data, addr = self.sock.recvfrom(MAX_DATAGRAM)
+            except (BlockingIOError, InterruptedError):
+                return out
+            except ConnectionRefusedError:  # ICMP from a peer that went away
+                continue
+            out.append((data, addr))
+
+    def send(self, data: bytes, addr: tuple[str, int]) -> None:
+        try:
+            self.sock.sendto(data, addr)
+        except (BlockingIOError, ConnectionRefusedError, InterruptedError):
+            pass  # UDP: a full buffer or a vanished peer loses this datagram, like the wire would
+
+    def close(self) -> None:
+        self.sock.close()

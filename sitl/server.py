@@ -1,0 +1,69 @@
+"""The plant's run loops: lockstep (driven by commands) and real time (200 Hz wall clock)."""
+
+from __future__ import annotations
+
+import signal
+import time
+from types import FrameType
+
+from sitl.endpoint import Outgoing, PlantEndpoint, TimeMode
+from sitl.link import UdpServer
+
+HOUSEKEEPING_PERIOD_S = 0.05
+SPIN_S = 0.0003  # sleep to the deadline minus this, then spin: halves lateness p99
+
+
+class Stop:
+    """Set by SIGINT/SIGTERM so the loop ends cleanly and reports."""
+
+    def __init__(self) -> None:
+        self.requested = False
+
+    def install(self) -> None:
+        signal.signal(signal.SIGINT, self._handle)
+        signal.signal(signal.SIGTERM, self._handle)
+
+    def _handle(self, signum: int, frame: FrameType | None) -> None:
+        self.requested = True
+
+
+def _send_all(link: UdpServer, out: Outgoing) -> None:
+    for data, addr in out:
+        link.send(data, addr)
+
+
+def run(endpoint: PlantEndpoint, link: UdpServer, stop: Stop) -> None:
+    """Serve until ``stop`` is requested."""
+    if endpoint.mode is TimeMode.LOCKSTEP:
+        _run_lockstep(endpoint, link, stop)
+    else:
+        _run_realtime(endpoint, link, stop)
+
+
+def _run_lockstep(endpoint: PlantEndpoint, link: UdpServer, stop: Stop) -> None:
+    next_house = 0.0
+    while not stop.requested:
+        for data, addr in link.recv(HOUSEKEEPING_PERIOD_S):
+            _send_all(link, endpoint.on_datagram(data, addr, time.monotonic()))
+        now = time.monotonic()
+        if now >= next_house:
+            next_house = now + HOUSEKEEPING_PERIOD_S
+            _send_all(link, endpoint.on_tick(now))
+
+
+def _run_realtime(endpoint: PlantEndpoint, link: UdpServer, stop: Stop) -> None:
+    period = endpoint.plant.params.control_period_s
+    deadline = time.monotonic() + period
+    while not stop.requested:
+        while True:
+            now = time.monotonic()
+            for data, addr in link.recv(deadline - now - SPIN_S):
+                _send_all(link, endpoint.on_datagram(data, addr, time.monotonic()))
+            if time.monotonic() >= deadline - SPIN_S:
+                break
+        while time.monotonic() < deadline:
+            pass
+        _send_all(link, endpoint.on_tick(deadline))
+        deadline += period
+        if time.monotonic() > deadline + 10 * period:  # stalled (suspended?): do not sprint to catch up
+            deadline = time.monotonic() + period
