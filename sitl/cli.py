@@ -10,15 +10,15 @@ from typing import NoReturn
 
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")  # 2 BLAS threads on 2 cores: 4-5x worse p99
 
-import numpy as np  # noqa: E402
+import numpy as np
 
-from sitl import scenario as scenario_mod  # noqa: E402
-from sitl.endpoint import PlantEndpoint, TimeMode  # noqa: E402
-from sitl.errors import ConfigError  # noqa: E402
-from sitl.link import UdpServer, parse_listen_url  # noqa: E402
-from sitl.plant import Plant  # noqa: E402
-from sitl.scenario import Failsafe  # noqa: E402
-from sitl.server import Stop, run  # noqa: E402
+from sitl import scenario as scenario_mod
+from sitl.endpoint import PlantEndpoint, TimeMode
+from sitl.errors import ConfigError
+from sitl.link import UdpServer, parse_listen_url
+from sitl.plant import Plant
+from sitl.scenario import Failsafe
+from sitl.server import Stop, run
 
 
 class _Parser(argparse.ArgumentParser):
@@ -32,20 +32,40 @@ def build_parser() -> argparse.ArgumentParser:
         description="Software-in-the-loop Quanser Qball-X4 quadrotor speaking MAVLink 2 over UDP. "
         "Takes motor PWM as SERVO_OUTPUT_RAW, returns ATTITUDE and LOCAL_POSITION_NED.",
     )
-    p.add_argument("--listen", default="udpin:127.0.0.1:14560", metavar="URL",
-                   help="where to bind, udpin:HOST:PORT (port 0: any free port; default %(default)s)")
+    p.add_argument(
+        "--listen",
+        default="udpin:127.0.0.1:14560",
+        metavar="URL",
+        help="where to bind, udpin:HOST:PORT (port 0: any free port; default %(default)s)",
+    )
     mode = p.add_mutually_exclusive_group()
-    mode.add_argument("--lockstep", dest="realtime", action="store_false", default=False,
-                      help="one SERVO_OUTPUT_RAW advances the physics one period (default)")
-    mode.add_argument("--realtime", dest="realtime", action="store_true",
-                      help="run at 200 Hz on the wall clock with zero-order hold")
+    mode.add_argument(
+        "--lockstep",
+        dest="realtime",
+        action="store_false",
+        default=False,
+        help="one SERVO_OUTPUT_RAW advances the physics one period (default)",
+    )
+    mode.add_argument(
+        "--realtime",
+        dest="realtime",
+        action="store_true",
+        help="run at 200 Hz on the wall clock with zero-order hold",
+    )
     p.add_argument("--scenario", metavar="FILE", help="scenario TOML (default: hover 0.5 m up)")
-    p.add_argument("--seed", type=int, metavar="N", help="sensor-noise seed (overrides the scenario)")
+    p.add_argument(
+        "--seed", type=int, metavar="N", help="sensor-noise seed (overrides the scenario)"
+    )
     p.add_argument("--no-truth", action="store_true", help="do not publish ground truth")
-    p.add_argument("--link-timeout-s", type=float, metavar="S",
-                   help="real time: silence after which the link is declared lost")
-    p.add_argument("--failsafe", choices=[f.value for f in Failsafe],
-                   help="real time: what to do on link loss")
+    p.add_argument(
+        "--link-timeout-s",
+        type=float,
+        metavar="S",
+        help="real time: silence after which the link is declared lost",
+    )
+    p.add_argument(
+        "--failsafe", choices=[f.value for f in Failsafe], help="real time: what to do on link loss"
+    )
     return p
 
 
@@ -82,14 +102,21 @@ def main(argv: list[str] | None = None) -> int:
     stop = Stop()
     stop.install()
     bound_host, bound_port = link.address
-    print(f"qball-sitl: listening on udpin:{bound_host}:{bound_port} ({mode.value}, "
-          f"scenario {sc.name}, seed {sc.seed})", flush=True)
+    print(
+        f"qball-sitl: listening on udpin:{bound_host}:{bound_port} ({mode.value}, "
+        f"scenario {sc.name}, seed {sc.seed})",
+        flush=True,
+    )
     try:
         run(endpoint, link, stop)
     finally:
         link.close()
-        print(f"qball-sitl: stopped after {endpoint.steps} steps (t={endpoint.plant.t_s:.3f} s); "
-              f"{endpoint.counters.summary()}", file=sys.stderr, flush=True)
+        print(
+            f"qball-sitl: stopped after {endpoint.steps} steps (t={endpoint.plant.t_s:.3f} s); "
+            f"{endpoint.counters.summary()}",
+            file=sys.stderr,
+            flush=True,
+        )
     return 0
 
 

@@ -106,7 +106,9 @@ def rk4_step(
     k1 = derivative(s, pwm_norm, gamma, params)
     k2 = derivative(tuple(a + h2 * b for a, b in zip(s, k1, strict=True)), pwm_norm, gamma, params)
     k3 = derivative(tuple(a + h2 * b for a, b in zip(s, k2, strict=True)), pwm_norm, gamma, params)
-    k4 = derivative(tuple(a + dt_s * b for a, b in zip(s, k3, strict=True)), pwm_norm, gamma, params)
+    k4 = derivative(
+        tuple(a + dt_s * b for a, b in zip(s, k3, strict=True)), pwm_norm, gamma, params
+    )
     h6 = dt_s / 6.0
     return PlantState(
         *(
@@ -128,8 +130,13 @@ def apply_ground(s: PlantState) -> tuple[PlantState, bool]:
         return s._replace(z_m=0.0), False
     return (
         s._replace(
-            z_m=0.0, vx_mps=0.0, vy_mps=0.0, vz_mps=0.0, theta_dot_radps=0.0,
-            phi_dot_radps=0.0, psi_dot_radps=0.0,
+            z_m=0.0,
+            vx_mps=0.0,
+            vy_mps=0.0,
+            vz_mps=0.0,
+            theta_dot_radps=0.0,
+            phi_dot_radps=0.0,
+            psi_dot_radps=0.0,
         ),
         True,
     )

@@ -12,7 +12,14 @@ from dataclasses import dataclass, fields
 from typing import Any
 
 from sitl import telemetry
-from sitl.mav import COMPANION_COMPONENT, PLANT_COMPONENT, PLANT_SYSTEM, mavlink, new_codec, parse_datagram
+from sitl.mav import (
+    COMPANION_COMPONENT,
+    PLANT_COMPONENT,
+    PLANT_SYSTEM,
+    mavlink,
+    new_codec,
+    parse_datagram,
+)
 from sitl.param_table import ParamTable
 from sitl.plant import Plant
 from sitl.scenario import Failsafe, SitlOptions
@@ -126,7 +133,10 @@ class PlantEndpoint:
 
     def _on_heartbeat(self, addr: Address, now_s: float) -> Outgoing:
         out: Outgoing = []
-        if now_s - self._last_heartbeat_wall_s >= HEARTBEAT_PERIOD_S or self.mode is TimeMode.LOCKSTEP:
+        if (
+            now_s - self._last_heartbeat_wall_s >= HEARTBEAT_PERIOD_S
+            or self.mode is TimeMode.LOCKSTEP
+        ):
             out.append((telemetry.heartbeat_frame(self.codec), addr))
         if self.mode is TimeMode.LOCKSTEP:
             out.append((self._answer, addr))  # a new client learns the current state
@@ -144,8 +154,11 @@ class PlantEndpoint:
             self._last_cmd_wall_s = now_s
             if self.link_lost:
                 self.link_lost = False
-                return self._broadcast(telemetry.statustext_frame(
-                    self.codec, mavlink.MAV_SEVERITY_NOTICE, "link regained: commands resumed"))
+                return self._broadcast(
+                    telemetry.statustext_frame(
+                        self.codec, mavlink.MAV_SEVERITY_NOTICE, "link regained: commands resumed"
+                    )
+                )
             return []
         if msg.time_usec == self._last_cmd_time:
             self.counters.duplicate_cmd += 1
@@ -161,7 +174,12 @@ class PlantEndpoint:
         name = self.params.name_at(msg.param_index) if msg.param_index >= 0 else msg.param_id
         if name is None or self.params.get(name) is None:
             self.counters.bad_value += 1
-            return [(self._text(mavlink.MAV_SEVERITY_WARNING, f"unknown parameter {msg.param_id}"), addr)]
+            return [
+                (
+                    self._text(mavlink.MAV_SEVERITY_WARNING, f"unknown parameter {msg.param_id}"),
+                    addr,
+                )
+            ]
         return [(self._param_value(name), addr)]
 
     def _on_param_set(self, msg: Any, addr: Address) -> Outgoing:
@@ -174,7 +192,9 @@ class PlantEndpoint:
             return out
         p = self.params
         self.plant.set_param_faults(
-            int(p.get("SIM_ENGINE_FAIL") or 0), float(p.get("SIM_ENGINE_MUL") or 0.0), p.motor_losses()
+            int(p.get("SIM_ENGINE_FAIL") or 0),
+            float(p.get("SIM_ENGINE_MUL") or 0.0),
+            p.motor_losses(),
         )
         return self._broadcast(self._param_value(msg.param_id))
 
@@ -198,9 +218,8 @@ class PlantEndpoint:
         self.plant.inject(instance, off)
         which = "all motors" if instance == 0 else f"motor {instance}"
         text = f"inject failure: {which} {'OFF' if off else 'OK'}"
-        return [(self._ack(msg.command, mavlink.MAV_RESULT_ACCEPTED), addr)] + self._broadcast(
-            self._text(mavlink.MAV_SEVERITY_WARNING, text)
-        )
+        ack = (self._ack(msg.command, mavlink.MAV_RESULT_ACCEPTED), addr)
+        return [ack, *self._broadcast(self._text(mavlink.MAV_SEVERITY_WARNING, text))]
 
     # ---- time ----------------------------------------------------------------------
 
@@ -220,14 +239,21 @@ class PlantEndpoint:
             self._last_report_wall_s = now_s
             if self.counters.total() != self._reported_total:
                 self._reported_total = self.counters.total()
-                out.extend(self._broadcast(self._text(
-                    mavlink.MAV_SEVERITY_WARNING, "bad input: " + self.bad_input_text())))
+                out.extend(
+                    self._broadcast(
+                        self._text(
+                            mavlink.MAV_SEVERITY_WARNING, "bad input: " + self.bad_input_text()
+                        )
+                    )
+                )
         return out
 
     def bad_input_text(self) -> str:
         c = self.counters
-        return (f"crc={c.bad_crc} junk={c.garbage} id={c.unknown_id} "
-                f"foreign={c.foreign} clamp={c.pwm_clamped} val={c.bad_value}")
+        return (
+            f"crc={c.bad_crc} junk={c.garbage} id={c.unknown_id} "
+            f"foreign={c.foreign} clamp={c.pwm_clamped} val={c.bad_value}"
+        )
 
     def _check_link(self, now_s: float) -> Outgoing:
         if self._last_cmd_wall_s is None or self.link_lost:
@@ -258,7 +284,10 @@ class PlantEndpoint:
         if self.params.get("SIM_TRUTH"):
             frames.append(telemetry.truth_state_frame(self.codec, p.t_us, p.state))
             loss = p.true_loss()
-            if loss != self._last_truth_loss or p.t_us - self._last_truth_loss_us >= TRUTH_LOSS_PERIOD_US:
+            if (
+                loss != self._last_truth_loss
+                or p.t_us - self._last_truth_loss_us >= TRUTH_LOSS_PERIOD_US
+            ):
                 self._last_truth_loss, self._last_truth_loss_us = loss, p.t_us
                 frames.extend(telemetry.truth_loss_frames(self.codec, p.t_us, loss))
         if self.mode is TimeMode.LOCKSTEP and p.t_us % 1_000_000 == 0:
@@ -278,7 +307,11 @@ class PlantEndpoint:
 
     def _param_value(self, name: str) -> bytes:
         value = self.params.get(name) or 0.0
-        ptype = mavlink.MAV_PARAM_TYPE_INT32 if self.params.is_integer(name) else mavlink.MAV_PARAM_TYPE_REAL32
+        ptype = (
+            mavlink.MAV_PARAM_TYPE_INT32
+            if self.params.is_integer(name)
+            else mavlink.MAV_PARAM_TYPE_REAL32
+        )
         return self.codec.param_value_encode(
             name.encode(), value, ptype, len(self.params), self.params.index_of(name)
         ).pack(self.codec)

@@ -52,7 +52,9 @@ class ScheduledFault:
         allowed = {"motor", "loss", "at_s", "profile", "ramp_s", "period_s", "duty"}
         for key in table:
             if key not in allowed:
-                raise ConfigError(f"{where}: unknown field '{key}' (known: {', '.join(sorted(allowed))})")
+                raise ConfigError(
+                    f"{where}: unknown field '{key}' (known: {', '.join(sorted(allowed))})"
+                )
         for key in ("motor", "loss", "at_s"):
             if key not in table:
                 raise ConfigError(f"{where}: missing field '{key}'")
@@ -69,7 +71,9 @@ class ScheduledFault:
             profile = FaultProfile(table.get("profile", "step"))
         except ValueError:
             names = ", ".join(p.value for p in FaultProfile)
-            raise ConfigError(f"{where}.profile must be one of {names}, got {table['profile']!r}") from None
+            raise ConfigError(
+                f"{where}.profile must be one of {names}, got {table['profile']!r}"
+            ) from None
         ramp_s = _number(table, "ramp_s", where, 0.0)
         if profile is FaultProfile.RAMP and ramp_s <= 0.0:
             raise ConfigError(f"{where}.ramp_s must be > 0 for a ramp profile")
@@ -95,7 +99,9 @@ def scheduled_losses(faults: tuple[ScheduledFault, ...], t_s: float) -> list[flo
     return [1.0 - r for r in remaining]
 
 
-def param_losses(engine_fail_mask: int, engine_mul: float, per_motor_loss: list[float]) -> list[float]:
+def param_losses(
+    engine_fail_mask: int, engine_mul: float, per_motor_loss: list[float]
+) -> list[float]:
     """Loss from ArduPilot-style ``SIM_ENGINE_FAIL``/``SIM_ENGINE_MUL`` plus per-motor params.
 
     Motors whose bit is set in the mask (bit 0 = motor 1) keep ``engine_mul`` of their
@@ -111,9 +117,9 @@ def param_losses(engine_fail_mask: int, engine_mul: float, per_motor_loss: list[
 
 
 def combine_gamma(*losses: list[float]) -> tuple[float, float, float, float]:
-    """Remaining effectiveness per motor from several independent loss sources."""
+    """Remaining effectiveness per motor from several independent losses, each in [0, 1]."""
     g = [1.0] * N_MOTORS
     for source in losses:
         for i in range(N_MOTORS):
-            g[i] *= 1.0 - min(max(source[i], 0.0), 1.0)
+            g[i] *= 1.0 - source[i]
     return (g[0], g[1], g[2], g[3])

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import select
 import socket
 
@@ -55,10 +56,9 @@ class UdpServer:
             out.append((data, addr))
 
     def send(self, data: bytes, addr: tuple[str, int]) -> None:
-        try:
+        # UDP: a full buffer or a vanished peer loses this datagram, as the wire would.
+        with contextlib.suppress(BlockingIOError, ConnectionRefusedError, InterruptedError):
             self.sock.sendto(data, addr)
-        except (BlockingIOError, ConnectionRefusedError, InterruptedError):
-            pass  # UDP: a full buffer or a vanished peer loses this datagram, like the wire would
 
     def close(self) -> None:
         self.sock.close()

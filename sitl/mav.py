@@ -6,23 +6,23 @@ import os
 
 os.environ["MAVLINK20"] = "1"  # must precede the pymavlink import (SPEC 4)
 
-from pymavlink.dialects.v20 import common as mavlink  # noqa: E402
+from pymavlink.dialects.v20 import common as mavlink
+from pymavlink.dialects.v20.common import MAVLink as Codec
+from pymavlink.dialects.v20.common import MAVLink_message as Message
 
 PLANT_SYSTEM = 1
 PLANT_COMPONENT = mavlink.MAV_COMP_ID_AUTOPILOT1  # 1
 COMPANION_COMPONENT = mavlink.MAV_COMP_ID_ONBOARD_COMPUTER  # 191
 
-Message = mavlink.MAVLink_message
 
-
-def new_codec(system: int = PLANT_SYSTEM, component: int = PLANT_COMPONENT) -> mavlink.MAVLink:
+def new_codec(system: int = PLANT_SYSTEM, component: int = PLANT_COMPONENT) -> Codec:
     """A MAVLink 2 encoder/decoder that never raises on bad input (returns BAD_DATA)."""
-    codec = mavlink.MAVLink(None, srcSystem=system, srcComponent=component)
+    codec = Codec(None, srcSystem=system, srcComponent=component)
     codec.robust_parsing = True
     return codec
 
 
-def parse_datagram(codec: mavlink.MAVLink, data: bytes) -> tuple[list[Message], int]:
+def parse_datagram(codec: Codec, data: bytes) -> tuple[list[Message], int]:
     """Decode every frame of one UDP datagram; returns (messages, bytes of a truncated tail).
 
     A datagram is self-contained: a partial frame at its end is dropped (and reported)
@@ -37,4 +37,13 @@ def parse_datagram(codec: mavlink.MAVLink, data: bytes) -> tuple[list[Message], 
     return messages, leftover
 
 
-__all__ = ["COMPANION_COMPONENT", "PLANT_COMPONENT", "PLANT_SYSTEM", "Message", "mavlink", "new_codec", "parse_datagram"]
+__all__ = [
+    "COMPANION_COMPONENT",
+    "PLANT_COMPONENT",
+    "PLANT_SYSTEM",
+    "Codec",
+    "Message",
+    "mavlink",
+    "new_codec",
+    "parse_datagram",
+]

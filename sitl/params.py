@@ -41,10 +41,14 @@ class VehicleParams:
         values: dict[str, float] = {}
         for key, value in table.items():
             if key not in known:
-                raise ConfigError(f"[{where}] unknown field '{key}' (known: {', '.join(sorted(known))})")
+                raise ConfigError(
+                    f"[{where}] unknown field '{key}' (known: {', '.join(sorted(known))})"
+                )
             if isinstance(value, bool) or not isinstance(value, int | float):
                 raise ConfigError(f"[{where}] {key} must be a number, got {value!r}")
             if not float(value) > 0.0 or float(value) == float("inf"):
-                raise ConfigError(f"[{where}] {key} must be a positive finite number, got {value!r}")
+                raise ConfigError(
+                    f"[{where}] {key} must be a positive finite number, got {value!r}"
+                )
             values[key] = float(value)
         return cls(**values)

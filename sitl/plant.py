@@ -29,15 +29,22 @@ class Plant:
         self._rng = rng
         self.param_loss = [0.0] * faults.N_MOTORS
         self.inject_loss = [0.0] * faults.N_MOTORS
+        self._sources_version = 0
+        self._gamma_key: tuple[int, int] | None = None
+        self._gamma: Quad = (1.0, 1.0, 1.0, 1.0)
 
     @property
     def t_s(self) -> float:
         return self.t_us / 1e6
 
     def gamma(self) -> Quad:
-        """Remaining effectiveness of each motor now, all fault sources composed."""
-        sched = faults.scheduled_losses(self.scenario.faults, self.t_s)
-        return faults.combine_gamma(sched, self.param_loss, self.inject_loss)
+        """Remaining effectiveness of each motor now, all fault sources composed (cached)."""
+        key = (self.t_us, self._sources_version)
+        if key != self._gamma_key:
+            sched = faults.scheduled_losses(self.scenario.faults, self.t_s)
+            self._gamma = faults.combine_gamma(sched, self.param_loss, self.inject_loss)
+            self._gamma_key = key
+        return self._gamma
 
     def true_loss(self) -> Quad:
         g = self.gamma()
@@ -55,11 +62,15 @@ class Plant:
         """A noisy measurement of the current state (draws from the injected generator)."""
         return measure(self.state, self.scenario.sensors, self._rng)
 
-    def set_param_faults(self, engine_fail_mask: int, engine_mul: float, per_motor: list[float]) -> None:
+    def set_param_faults(
+        self, engine_fail_mask: int, engine_mul: float, per_motor: list[float]
+    ) -> None:
         self.param_loss = faults.param_losses(engine_fail_mask, engine_mul, per_motor)
+        self._sources_version += 1
 
     def inject(self, instance: int, off: bool) -> None:
         """PX4 ``MAV_CMD_INJECT_FAILURE`` on motors: instance 1..4, or 0 for all; OFF or OK."""
         targets = range(faults.N_MOTORS) if instance == 0 else [instance - 1]
         for i in targets:
             self.inject_loss[i] = 1.0 if off else 0.0
+        self._sources_version += 1

@@ -21,8 +21,16 @@ from sitl.params import VehicleParams
 from sitl.sensors import SensorNoise
 
 TOP_LEVEL = {
-    "name", "duration_s", "seed", "vehicle", "model", "mission", "faults", "sensors",
-    "companion", "sitl",
+    "name",
+    "duration_s",
+    "seed",
+    "vehicle",
+    "model",
+    "mission",
+    "faults",
+    "sensors",
+    "companion",
+    "sitl",
 }
 
 
@@ -75,7 +83,9 @@ def parse(data: dict[str, Any]) -> PlantScenario:
     """Validate an already-decoded scenario mapping."""
     for key in data:
         if key not in TOP_LEVEL:
-            raise ConfigError(f"unknown top-level field '{key}' (known: {', '.join(sorted(TOP_LEVEL))})")
+            raise ConfigError(
+                f"unknown top-level field '{key}' (known: {', '.join(sorted(TOP_LEVEL))})"
+            )
     name = data.get("name", "default")
     if not isinstance(name, str):
         raise ConfigError(f"name must be a string, got {name!r}")
@@ -138,5 +148,7 @@ def _options(table: dict[str, Any]) -> SitlOptions:
         failsafe = Failsafe(table.get("failsafe", "hover"))
     except ValueError:
         names = ", ".join(f.value for f in Failsafe)
-        raise ConfigError(f"[sitl] failsafe must be one of {names}, got {table['failsafe']!r}") from None
+        raise ConfigError(
+            f"[sitl] failsafe must be one of {names}, got {table['failsafe']!r}"
+        ) from None
     return SitlOptions(truth, float(timeout), failsafe, float(report))

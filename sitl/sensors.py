@@ -27,8 +27,14 @@ class SensorNoise:
         values = {}
         for key, value in table.items():
             if key not in known:
-                raise ConfigError(f"[sensors] unknown field '{key}' (known: {', '.join(sorted(known))})")
-            if isinstance(value, bool) or not isinstance(value, int | float) or not 0.0 <= value < 1.0:
+                raise ConfigError(
+                    f"[sensors] unknown field '{key}' (known: {', '.join(sorted(known))})"
+                )
+            if (
+                isinstance(value, bool)
+                or not isinstance(value, int | float)
+                or not 0.0 <= value < 1.0
+            ):
                 raise ConfigError(f"[sensors] {key} must be a number in [0, 1), got {value!r}")
             values[key] = float(value)
         return cls(**values)

@@ -65,5 +65,7 @@ def _run_realtime(endpoint: PlantEndpoint, link: UdpServer, stop: Stop) -> None:
             pass
         _send_all(link, endpoint.on_tick(deadline))
         deadline += period
-        if time.monotonic() > deadline + 10 * period:  # stalled (suspended?): do not sprint to catch up
+        if (
+            time.monotonic() > deadline + 10 * period
+        ):  # stalled (suspended?): do not sprint to catch up
             deadline = time.monotonic() + period

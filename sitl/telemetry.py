@@ -9,7 +9,7 @@ from math import cos, radians
 
 from sitl.dynamics import PlantState
 from sitl.frames import paper_to_mav_euler, quaternion_ned_frd, xyz_to_ned
-from sitl.mav import mavlink
+from sitl.mav import Codec, mavlink
 from sitl.sensors import Measurement
 
 # Local tangent plane origin for HIL_STATE_QUATERNION's lat/lon: Concordia University,
@@ -18,8 +18,6 @@ HOME_LAT_DEG = 45.4973
 HOME_LON_DEG = -73.5790
 HOME_ALT_MM = 36000
 EARTH_RADIUS_M = 6378137.0
-
-Codec = mavlink.MAVLink
 
 
 def state_frames(codec: Codec, t_us: int, meas: Measurement) -> list[bytes]:

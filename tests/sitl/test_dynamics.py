@@ -13,19 +13,23 @@ P = VehicleParams()
 
 def paper_model(s: np.ndarray, u: np.ndarray, gamma: np.ndarray, p: VehicleParams) -> np.ndarray:
     """(36), (37) and the motor lag transcribed independently from the paper, in numpy."""
-    x, y, z, vx, vy, vz, th, ph, ps, dth, dph, dps = s[:12]
+    _x, _y, _z, vx, vy, vz, th, ph, ps, dth, dph, dps = s[:12]
     F = s[12:]
     uz = F.sum()
     uth = p.arm_length_m * (F[0] - F[1])
     uph = p.arm_length_m * (F[2] - F[3])
     ups = p.yaw_gain_m * (F[0] + F[1] - F[2] - F[3])
     m = p.mass_kg
-    acc = np.array([
-        uz * (np.cos(ph) * np.sin(th) * np.cos(ps) + np.sin(ph) * np.sin(ps)) / m,
-        uz * (np.cos(ph) * np.sin(th) * np.sin(ps) - np.sin(ph) * np.cos(ps)) / m,
-        uz * np.cos(ph) * np.cos(th) / m - p.gravity_mps2,
-    ])
-    ang = np.array([uth / p.inertia_pitch_kgm2, uph / p.inertia_roll_kgm2, ups / p.inertia_yaw_kgm2])
+    acc = np.array(
+        [
+            uz * (np.cos(ph) * np.sin(th) * np.cos(ps) + np.sin(ph) * np.sin(ps)) / m,
+            uz * (np.cos(ph) * np.sin(th) * np.sin(ps) - np.sin(ph) * np.cos(ps)) / m,
+            uz * np.cos(ph) * np.cos(th) / m - p.gravity_mps2,
+        ]
+    )
+    ang = np.array(
+        [uth / p.inertia_pitch_kgm2, uph / p.inertia_roll_kgm2, ups / p.inertia_yaw_kgm2]
+    )
     dF = p.motor_bandwidth_radps * (p.thrust_gain_n * gamma * u - F)
     return np.concatenate([[vx, vy, vz], acc, [dth, dph, dps], ang, dF])
 

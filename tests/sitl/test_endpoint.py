@@ -98,7 +98,7 @@ def test_lockstep_steps_once_per_command_and_not_on_duplicate() -> None:
     assert [m.get_msgbuf() for m in again] == [m.get_msgbuf() for m in first]
     c.servo((h,) * 4, time_usec=5000)
     assert ep.steps == 2
-    att = [m for m in c.servo((h,) * 4, time_usec=10000) if m.get_type() == "ATTITUDE"][0]
+    att = next(m for m in c.servo((h,) * 4, time_usec=10000) if m.get_type() == "ATTITUDE")
     assert att.time_boot_ms == 15
 
 
@@ -216,7 +216,9 @@ def test_realtime_link_loss_applies_failsafe() -> None:
 
     ep = make(TimeMode.REALTIME, options=SitlOptions(link_timeout_s=0.2, failsafe=Failsafe.CUT))
     c = Client(ep)
-    c.send(c.codec.servo_output_raw_encode(0, 0, 1600, 1600, 1600, 1600, 0, 0, 0, 0).pack(c.codec), 0.0)
+    c.send(
+        c.codec.servo_output_raw_encode(0, 0, 1600, 1600, 1600, 1600, 0, 0, 0, 0).pack(c.codec), 0.0
+    )
     texts = []
     for k in range(1, 100):
         for data, _ in ep.on_tick(k * 0.005):

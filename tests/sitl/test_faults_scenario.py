@@ -48,7 +48,10 @@ def test_shipped_paper_scenario_parses() -> None:
         ("[vehicle]\nmass_kg = 'heavy'", "[vehicle] mass_kg must be a number"),
         ("[vehicle]\nmass = 1.0", "[vehicle] unknown field 'mass'"),
         ("[vehicle]\nmass_kg = -1.0", "[vehicle] mass_kg must be a positive"),
-        ("[[faults]]\nmotor = 5\nloss = 0.3\nat_s = 1.0", "faults[0].motor must be an integer 1..4"),
+        (
+            "[[faults]]\nmotor = 5\nloss = 0.3\nat_s = 1.0",
+            "faults[0].motor must be an integer 1..4",
+        ),
         ("[[faults]]\nmotor = 1\nloss = 1.3\nat_s = 1.0", "faults[0].loss must be in [0, 1]"),
         ("[[faults]]\nmotor = 1\nat_s = 1.0", "faults[0]: missing field 'loss'"),
         ("[[faults]]\nmotor = 1\nloss = 0.1\nat_s = 1.0\nprofile = 'wobble'", "faults[0].profile"),

@@ -32,16 +32,24 @@ def test_quaternion_matches_rotation_matrix() -> None:
     assert w * w + x * x + y * y + z * z == pytest.approx(1.0)
     # Body x axis (forward) in NED from the quaternion vs. ZYX Euler angles.
     fwd_q = np.array([1 - 2 * (y * y + z * z), 2 * (x * y + w * z), 2 * (x * z - w * y)])
-    fwd_e = np.array([
-        math.cos(pitch) * math.cos(yaw), math.cos(pitch) * math.sin(yaw), -math.sin(pitch)
-    ])
+    fwd_e = np.array(
+        [math.cos(pitch) * math.cos(yaw), math.cos(pitch) * math.sin(yaw), -math.sin(pitch)]
+    )
     np.testing.assert_allclose(fwd_q, fwd_e, atol=1e-12)
 
 
 @pytest.mark.parametrize(
     ("us", "norm", "clamped"),
-    [(1000, 0.0, False), (1500, 0.025, False), (2000, 0.05, False), (900, 0.0, True),
-     (2500, 0.05, True), (0, 0.0, True), (65535, 0.05, True), (float("nan"), 0.0, True)],
+    [
+        (1000, 0.0, False),
+        (1500, 0.025, False),
+        (2000, 0.05, False),
+        (900, 0.0, True),
+        (2500, 0.05, True),
+        (0, 0.0, True),
+        (65535, 0.05, True),
+        (float("nan"), 0.0, True),
+    ],
 )
 def test_pwm_mapping_and_clamping(us: float, norm: float, clamped: bool) -> None:
     got, was_clamped = wire.pwm_us_to_norm(us, 0.05)
