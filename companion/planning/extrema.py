@@ -1,0 +1,84 @@
+"""Exact extrema of polynomials on [0, 1] from the roots of their derivatives (no grid).
+
+:func:`extrema` handles a batch in one eigenvalue call (the roots of each derivative are
+the eigenvalues of its companion matrix); :func:`extrema_reference` is the
+straightforward row-by-row version it is tested against.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+from numpy.polynomial import polynomial as P
+
+ROOT_IMAG_TOL = 1e-9
+ZERO_COEFF_REL = 1e-13
+
+
+class Extrema(NamedTuple):
+    """Per-row minimum and maximum of polynomials over tau in [0, 1], and where they occur."""
+
+    min_value: np.ndarray
+    min_tau: np.ndarray
+    max_value: np.ndarray
+    max_tau: np.ndarray
+
+
+def extrema(coeffs: np.ndarray) -> Extrema:
+    """Extrema of each row of ``coeffs`` (shape (k, degree+1), lowest power first)."""
+    c = np.atleast_2d(np.asarray(coeffs, dtype=float))
+    k, n = c.shape
+    m = n - 2  # degree of the derivatives
+    if m < 1:
+        tau = np.tile([0.0, 1.0], (k, 1))
+        return _pick(c, tau)
+    der = c[:, 1:] * np.arange(1, n)
+    big = np.abs(der) > ZERO_COEFF_REL * np.maximum(np.abs(der).max(axis=1, keepdims=True), 1e-300)
+    eff = np.where(big.any(axis=1), m - np.argmax(big[:, ::-1], axis=1), -1)  # effective degree
+    tau = np.zeros((k, m + 2))
+    tau[:, 1] = 1.0
+    active = np.flatnonzero(eff >= 1)  # a derivative of degree 0 or zero has no roots
+    if active.size:
+        # Multiply each derivative by tau^(m - eff): same roots plus roots at 0, an end point
+        # anyway; every row then has degree m and they share one batched eigenvalue call.
+        shift = m - eff[active]
+        q = np.zeros((active.size, m + 1))
+        for s in np.unique(shift).tolist():  # usually one or two distinct shifts
+            sel = shift == s
+            q[sel, s:] = der[active[sel], : m + 1 - s]
+        comp = np.zeros((active.size, m, m))
+        comp[:, np.arange(1, m), np.arange(m - 1)] = 1.0
+        comp[:, :, -1] = -q[:, :m] / q[:, m : m + 1]
+        roots = np.linalg.eigvals(comp)
+        re = roots.real
+        ok = (np.abs(roots.imag) <= ROOT_IMAG_TOL) & (re > 0.0) & (re < 1.0)
+        tau[active, 2:] = np.where(ok, re, 0.0)
+    return _pick(c, tau)
+
+
+def _pick(c: np.ndarray, tau: np.ndarray) -> Extrema:
+    vals = np.zeros_like(tau)
+    for j in range(c.shape[1] - 1, -1, -1):  # Horner on every candidate point at once
+        vals = vals * tau + c[:, j : j + 1]
+    rows = np.arange(c.shape[0])
+    lo, hi = np.argmin(vals, axis=1), np.argmax(vals, axis=1)
+    return Extrema(vals[rows, lo], tau[rows, lo], vals[rows, hi], tau[rows, hi])
+
+
+def extrema_reference(coeffs: np.ndarray) -> Extrema:
+    """Row by row with numpy's ``polyroots``: the readable reference for :func:`extrema`."""
+    coeffs = np.atleast_2d(coeffs)
+    out = [np.empty(coeffs.shape[0]) for _ in range(4)]
+    for i, row in enumerate(coeffs):
+        d = np.trim_zeros(P.polyder(row), "b")
+        pts = [0.0, 1.0]
+        if d.size > 1:
+            r = P.polyroots(d)
+            real = r.real[np.abs(r.imag) <= ROOT_IMAG_TOL * np.maximum(1.0, np.abs(r.real))]
+            pts.extend(real[(real > 0.0) & (real < 1.0)].tolist())
+        tau = np.asarray(pts)
+        vals = P.polyval(tau, row)
+        lo, hi = int(np.argmin(vals)), int(np.argmax(vals))
+        out[0][i], out[1][i], out[2][i], out[3][i] = vals[lo], tau[lo], vals[hi], tau[hi]
+    return Extrema(*out)

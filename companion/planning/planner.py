@@ -1,0 +1,156 @@
+"""Minimum-time plans for the quadrotor: rest to rest (49)-(51), and from a moving state.
+
+Rest to rest at constant height uses the closed forms (A.9) and (51): the largest
+candidate is t_f. Moves that change height (z enters every motor's share of thrust,
+so the PWM extrema move with t_f) and moves from a moving state use the exact
+extrema of the expected PWM and angle polynomials and a search on t_f.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from companion.errors import InfeasibleError
+from companion.model import ModelParams
+from companion.planning.certificate import Certificate, certify
+from companion.planning.extrema import Extrema, extrema
+from companion.planning.profile import N_BC, boundary_coeffs
+from companion.planning.quadrotor import (
+    Limits,
+    check_hover_feasible,
+    closed_form_candidates,
+    expected_signals,
+)
+from companion.planning.search import smallest_feasible
+from companion.planning.trajectory import Trajectory, rest_to_rest_trajectory
+
+ZERO_MOVE_M = 1e-9
+REPLAN_XTOL_S = 1e-4  # 0.1 ms of t_f: far below the 5 ms control period
+REPLAN_T_MAX_S = 120.0
+
+
+@dataclass(frozen=True)
+class Plan:
+    trajectory: Trajectory
+    certificate: Certificate
+
+
+def _signal_rows(p: ModelParams, coeffs: np.ndarray, duration_s: float) -> np.ndarray:
+    sig = expected_signals(p, coeffs, duration_s)
+    return np.vstack([sig.pwm, sig.theta, sig.phi])  # PWM 1-4, theta, phi
+
+
+class _Bounds:
+    """Every bound as ``sign * row <= bound``, normalised: 8 PWM sides, then +-theta, +-phi."""
+
+    ROW = np.array([0, 1, 2, 3, 0, 1, 2, 3, 4, 4, 5, 5])
+    SIGN = np.array([1.0] * 4 + [-1.0] * 4 + [1.0, -1.0, 1.0, -1.0])
+
+    def __init__(self, p: ModelParams, limits: Limits) -> None:
+        th, ph = limits.rho * limits.theta_max_rad, limits.rho * limits.phi_max_rad
+        self.bound = np.concatenate([limits.pwm_hi(p), -limits.pwm_lo(p), [th, th, ph, ph]])
+        self.scale = np.array(
+            [p.pwm_max_norm] * 8 + [limits.theta_max_rad] * 2 + [limits.phi_max_rad] * 2
+        )
+
+    def worst(self, e: Extrema) -> tuple[float, int, float]:
+        """(largest normalised excess, which bound, tau where it occurs) from row extrema."""
+        peak = np.where(self.SIGN > 0, e.max_value[self.ROW], -e.min_value[self.ROW])
+        tau = np.where(self.SIGN > 0, e.max_tau[self.ROW], e.min_tau[self.ROW])
+        excess = (peak - self.bound) / self.scale
+        j = int(np.argmax(excess))
+        return float(excess[j]), j, float(tau[j])
+
+    def excess_at(self, rows: np.ndarray, j: int, tau: float) -> float:
+        value = float(np.polynomial.polynomial.polyval(tau, rows[self.ROW[j]]))
+        return float((self.SIGN[j] * value - self.bound[j]) / self.scale[j])
+
+
+def violation(p: ModelParams, limits: Limits, coeffs: np.ndarray, duration_s: float) -> float:
+    """Worst excess over every bound of the move (<= 0: feasible), from exact extrema."""
+    return _Bounds(p, limits).worst(extrema(_signal_rows(p, coeffs, duration_s)))[0]
+
+
+def plan_rest_to_rest(
+    p: ModelParams, start_xyz: np.ndarray, goal_xyz: np.ndarray, limits: Limits, t0_s: float = 0.0
+) -> Plan:
+    """The minimum-time rest-to-rest move (48) under the PWM and angle bounds."""
+    start, goal = np.asarray(start_xyz, float), np.asarray(goal_xyz, float)
+    delta = goal - start
+    check_hover_feasible(p, limits)
+    if np.max(np.abs(delta)) < ZERO_MOVE_M:
+        traj = rest_to_rest_trajectory(start, goal, t0_s, 0.0)
+        return Plan(traj, certify(p, limits, traj, "closed-form", "none (no move)"))
+    candidates = closed_form_candidates(p, delta, limits)
+    best = max(candidates, key=lambda c: c.t_f_s)
+    if abs(delta[2]) < ZERO_MOVE_M:
+        traj = rest_to_rest_trajectory(start, goal, t0_s, best.t_f_s)
+        return Plan(traj, certify(p, limits, traj, "closed-form", best.constraint))
+    shape = rest_to_rest_trajectory(start, goal, 0.0, 1.0).coeffs
+    t_f = smallest_feasible(lambda t: violation(p, limits, shape, t), max(best.t_f_s, 0.1))
+    traj = rest_to_rest_trajectory(start, goal, t0_s, t_f)
+    return Plan(traj, certify(p, limits, traj, "exact-extrema"))
+
+
+def plan_from_state(
+    p: ModelParams, t_now_s: float, derivs: np.ndarray, goal_xyz: np.ndarray, limits: Limits
+) -> Plan:
+    """Degree-9 move from the current position, velocity, acceleration, jerk and snap
+    (``derivs``, shape (5, 3), paper frame) to rest at ``goal_xyz``, in minimum time.
+
+    The start of the move is fixed whatever its duration (its angles follow from the
+    acceleration, its PWM from acceleration and snap), so a start that already breaks a
+    bound is refused with the reason rather than planned.
+    """
+    check_hover_feasible(p, limits)
+    initial = np.asarray(derivs, float)
+    final = np.zeros((N_BC, 3))
+    final[0] = goal_xyz
+    _check_start(p, limits, initial)
+
+    def coeffs(t: float) -> np.ndarray:
+        return boundary_coeffs(initial, final, t)
+
+    bounds = _Bounds(p, limits)
+    last: dict[float, tuple[np.ndarray, Extrema, int, float]] = {}  # the evaluations, by t
+
+    def g(t: float) -> float:
+        rows = _signal_rows(p, coeffs(t), t)
+        ext = extrema(rows)
+        value, j, tau = bounds.worst(ext)
+        last[t] = (rows, ext, j, tau)
+        return value
+
+    def slope(t: float) -> float:
+        # Envelope theorem: the worst extremum moves with t, but to first order its value
+        # changes only through t, so a forward difference at fixed tau is enough.
+        rows, _, j, tau = last[t]
+        h = 1e-7 * t
+        ahead = bounds.excess_at(_signal_rows(p, coeffs(t + h), t + h), j, tau)
+        return (ahead - bounds.excess_at(rows, j, tau)) / h
+
+    delta = final[0] - initial[0]
+    guess = max((c.t_f_s for c in closed_form_candidates(p, delta, limits)), default=0.0)
+    t_f = smallest_feasible(g, max(guess, 0.05), REPLAN_T_MAX_S, REPLAN_XTOL_S, slope)
+    traj = Trajectory(t_now_s, t_f, coeffs(t_f))
+    return Plan(traj, certify(p, limits, traj, "moving-state", ext=last[t_f][1]))
+
+
+def _check_start(p: ModelParams, limits: Limits, initial: np.ndarray) -> None:
+    """Refuse a start state whose expected PWM or angles already exceed the bounds."""
+    trivial = np.zeros((N_BC + 5, 3))
+    for k in range(N_BC):  # a polynomial in t whose derivatives at 0 are the start's
+        trivial[k] = initial[k] / float(np.prod(np.arange(1, k + 1)))
+    sig = expected_signals(p, trivial, 1.0)
+    pwm0, th0, ph0 = sig.pwm[:, 0], abs(sig.theta[0]), abs(sig.phi[0])
+    hi, lo = limits.pwm_hi(p), limits.pwm_lo(p)
+    for i in range(4):
+        if pwm0[i] > hi[i] or pwm0[i] < lo[i]:
+            raise InfeasibleError(
+                f"the current state already needs PWM {pwm0[i]:.5f} on motor {i + 1}, outside its "
+                f"bounds [{lo[i]:.5f}, {hi[i]:.5f}]: no plan from it can respect them"
+            )
+    if th0 > limits.rho * limits.theta_max_rad or ph0 > limits.rho * limits.phi_max_rad:
+        raise InfeasibleError("the current acceleration already exceeds the pitch/roll bound")

@@ -1,0 +1,198 @@
+"""The Qball-X4's flat model (38)-(46) and its minimum-time plans (Sections 4.2-4.4, App. A-B).
+
+Flat outputs (41): z, x, y, psi. Every axis of a move shares one normalised profile, so
+one t_f serves the whole move; yaw is held at zero as in the paper (45)-(46).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import cache
+from math import sqrt
+
+import numpy as np
+from numpy.polynomial import polynomial as P
+
+from companion.errors import InfeasibleError
+from companion.model import ModelParams
+from companion.planning.flat_lti import FlatLTI
+from companion.planning.profile import A1_COEFFS, derivative_factors
+
+N_STATES = 12  # x, x', y, y', z, z', theta, theta', phi, phi', psi, psi'
+IX, IVX, IY, IVY, IZ, IVZ, ITH, IDTH, IPH, IDPH, IPS, IDPS = range(N_STATES)
+
+# Appendix A: the extrema of u_i*(t) occur where the fifth derivative of (A.1) vanishes.
+TAU_A5 = (0.5 * (1 - sqrt(3 / 7 - 2 / 35 * sqrt(30))), 0.5 * (1 + sqrt(3 / 7 - 2 / 35 * sqrt(30))))
+TAU_A6 = (0.5 * (1 - sqrt(3 / 7 + 2 / 35 * sqrt(30))), 0.5 * (1 + sqrt(3 / 7 + 2 / 35 * sqrt(30))))
+S4_COEFFS = P.polyder(np.array(A1_COEFFS), 4)
+# s''''(tau) at the four extrema; (A.7)'s constants are these over 2 (c6, c7 up to sign).
+S4_AT_EXTREMA = tuple(float(P.polyval(t, S4_COEFFS)) for t in TAU_A6[:1] + TAU_A5 + TAU_A6[1:])
+# Appendix B: the pitch/roll extrema (B.2) and their value (B.3) per unit F*(t_f) / (g t_f^2).
+TAU_B2 = (0.5 - sqrt(7) / 14, 0.5 + sqrt(7) / 14)
+C_B3 = 1215 * sqrt(7) / 343
+
+
+@dataclass(frozen=True)
+class LinearModel:
+    """(38)-(40): ``x' = A x + B u + Bg g`` with ``u = (u_z, u_theta, u_phi, u_psi)``."""
+
+    A: np.ndarray
+    B: np.ndarray
+    Bg: np.ndarray
+    Cf: np.ndarray
+
+
+def linear_model(p: ModelParams) -> LinearModel:
+    """The matrices of (39)-(40), which the paper's text lost, derived from (38)."""
+    A = np.zeros((N_STATES, N_STATES))
+    B = np.zeros((N_STATES, 4))
+    for pos, vel in ((IX, IVX), (IY, IVY), (IZ, IVZ), (ITH, IDTH), (IPH, IDPH), (IPS, IDPS)):
+        A[pos, vel] = 1.0
+    A[IVX, ITH] = p.gravity_mps2  # x'' = g theta
+    A[IVY, IPH] = -p.gravity_mps2  # y'' = -g phi
+    B[IVZ, 0] = 1.0 / p.mass_kg  # z'' = u_z / m - g
+    B[IDTH, 1] = 1.0 / p.inertia_pitch_kgm2
+    B[IDPH, 2] = 1.0 / p.inertia_roll_kgm2
+    B[IDPS, 3] = 1.0 / p.inertia_yaw_kgm2
+    Bg = np.zeros(N_STATES)
+    Bg[IVZ] = -1.0
+    Cf = np.zeros((4, N_STATES))
+    for row, col in enumerate((IZ, IX, IY, IPS)):  # (41): F = (z, x, y, psi)
+        Cf[row, col] = 1.0
+    return LinearModel(A, B, Bg, Cf)
+
+
+def mixer(p: ModelParams) -> np.ndarray:
+    """(37): ``(u_z, u_theta, u_phi, u_psi) = M @ pwm`` for normalised PWM per motor."""
+    K, L, Kp = p.thrust_gain_n, p.arm_length_m, p.yaw_gain_m
+    return K * np.array(
+        [[1.0, 1.0, 1.0, 1.0], [L, -L, 0.0, 0.0], [0.0, 0.0, L, -L], [Kp, Kp, -Kp, -Kp]]
+    )
+
+
+def pwm_lti(p: ModelParams) -> FlatLTI:
+    """(39) with the motors' PWM as inputs (``B M``), for the general Section 3 path."""
+    m = linear_model(p)
+    return FlatLTI(m.A, m.B @ mixer(p), m.Cf, m.Bg * p.gravity_mps2)
+
+
+def reference_state(p: ModelParams, derivs: np.ndarray) -> np.ndarray:
+    """Expected states (43) from flat-output derivatives.
+
+    ``derivs`` has shape (5, 3): position, velocity, acceleration, jerk and snap of
+    x, y, z (paper frame); yaw is zero.
+    """
+    g = p.gravity_mps2
+    x = np.zeros(N_STATES)
+    x[[IX, IY, IZ]] = derivs[0]
+    x[[IVX, IVY, IVZ]] = derivs[1]
+    x[ITH], x[IDTH] = derivs[2, 0] / g, derivs[3, 0] / g
+    x[IPH], x[IDPH] = -derivs[2, 1] / g, -derivs[3, 1] / g
+    return x
+
+
+def feedforward_wrench(p: ModelParams, derivs: np.ndarray) -> np.ndarray:
+    """(44): ``u_z = m(z" + g)``, ``u_theta = J1 x(4)/g``, ``u_phi = -J2 y(4)/g``."""
+    g = p.gravity_mps2
+    return np.array(
+        [
+            p.mass_kg * (derivs[2, 2] + g),
+            p.inertia_pitch_kgm2 * derivs[4, 0] / g,
+            -p.inertia_roll_kgm2 * derivs[4, 1] / g,
+            0.0,
+        ]
+    )
+
+
+@dataclass(frozen=True)
+class Limits:
+    """Bounds of a plan: PWM range scaled by gamma (30) and rho (Section 3.4), angle bounds."""
+
+    theta_max_rad: float
+    phi_max_rad: float
+    rho: float = 1.0
+    gamma: tuple[float, float, float, float] = (1.0, 1.0, 1.0, 1.0)
+
+    def pwm_hi(self, p: ModelParams) -> np.ndarray:
+        return self.rho * np.asarray(self.gamma) * p.pwm_max_norm
+
+    def pwm_lo(self, p: ModelParams) -> np.ndarray:
+        return self.rho * np.asarray(self.gamma) * 0.0
+
+
+def check_hover_feasible(p: ModelParams, limits: Limits) -> None:
+    """Raise if a motor's bound cannot even hold hover: ``rho gamma_i u_max <= mg/(4K)``."""
+    hover = p.hover_pwm_norm
+    for i, hi in enumerate(limits.pwm_hi(p)):
+        if hi <= hover:
+            raise InfeasibleError(
+                f"motor {i + 1} with gamma={limits.gamma[i]:.3f} (loss {1 - limits.gamma[i]:.0%}) "
+                f"and rho={limits.rho:g} can deliver at most {hi:.5f} of hover's {hover:.5f}: "
+                "it cannot hold hover"
+            )
+
+
+@dataclass(frozen=True)
+class Candidate:
+    """One lower bound on t_f from one constraint: (A.9) for a motor bound, (51) for an angle."""
+
+    t_f_s: float
+    constraint: str
+
+
+def closed_form_candidates(
+    p: ModelParams, delta_xyz: np.ndarray, limits: Limits
+) -> list[Candidate]:
+    """Every candidate of (A.9) (four extrema x two bounds x four motors) and of (51).
+
+    Exact for moves at constant height (``delta_z == 0``), the paper's case, in any
+    horizontal direction; x drives motors 1-2 and y motors 3-4 through (37).
+    """
+    check_hover_feasible(p, limits)
+    dx, dy, _ = delta_xyz
+    g, KL = p.gravity_mps2, p.thrust_gain_n * p.arm_length_m
+    hover = p.hover_pwm_norm
+    kx = p.inertia_pitch_kgm2 * dx / (2 * KL * g)
+    ky = p.inertia_roll_kgm2 * dy / (2 * KL * g)
+    gains = (kx, -kx, -ky, ky)  # (A.3): PWM_i = hover + gains[i] s''''(tau) / t_f^4
+    hi, lo = limits.pwm_hi(p), limits.pwm_lo(p)
+    out = []
+    for i, k in enumerate(gains):
+        for s4 in S4_AT_EXTREMA:
+            v = k * s4
+            if v > 0.0:
+                out.append(Candidate((v / (hi[i] - hover)) ** 0.25, f"motor {i + 1} upper"))
+            elif v < 0.0:
+                out.append(Candidate((-v / (hover - lo[i])) ** 0.25, f"motor {i + 1} lower"))
+    out.append(Candidate(sqrt(abs(C_B3 * dx / (g * limits.rho * limits.theta_max_rad))), "pitch"))
+    out.append(Candidate(sqrt(abs(C_B3 * dy / (g * limits.rho * limits.phi_max_rad))), "roll"))
+    return out
+
+
+@dataclass(frozen=True)
+class Signals:
+    """Expected PWM per motor (4 rows) and pitch/roll, as polynomials in tau = t/t_f."""
+
+    pwm: np.ndarray
+    theta: np.ndarray
+    phi: np.ndarray
+
+
+@cache
+def unmixer(p: ModelParams) -> np.ndarray:
+    """The inverse of (37): PWM per motor from ``(u_z, u_theta, u_phi, u_psi)``."""
+    return np.linalg.inv(mixer(p))
+
+
+def expected_signals(p: ModelParams, coeffs: np.ndarray, duration_s: float) -> Signals:
+    """(43)-(44) and the inverse of (37) along a trajectory ``coeffs`` (n, 3) in tau."""
+    g, T = p.gravity_mps2, duration_s
+    n = coeffs.shape[0]
+    acc = coeffs[2:] * (derivative_factors(n, 2) / T**2)[:, None]
+    snap = coeffs[4:] * (derivative_factors(n, 4) / T**4)[:, None]
+    wrench = np.zeros((4, n - 2))
+    wrench[0] = p.mass_kg * acc[:, 2]
+    wrench[0, 0] += p.mass_kg * g
+    wrench[1, : n - 4] = p.inertia_pitch_kgm2 / g * snap[:, 0]
+    wrench[2, : n - 4] = -p.inertia_roll_kgm2 / g * snap[:, 1]
+    return Signals(unmixer(p) @ wrench, acc[:, 0] / g, -acc[:, 1] / g)
