@@ -58,6 +58,11 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--no-truth", action="store_true", help="do not publish ground truth")
     p.add_argument(
+        "--no-faults",
+        action="store_true",
+        help="ignore the scenario's [[faults]] (the nominal run of a fault scenario)",
+    )
+    p.add_argument(
         "--link-timeout-s",
         type=float,
         metavar="S",
@@ -76,6 +81,8 @@ def configure(args: argparse.Namespace) -> scenario_mod.PlantScenario:
         if args.seed < 0:
             raise ConfigError(f"--seed must be >= 0, got {args.seed}")
         sc = dataclasses.replace(sc, seed=args.seed)
+    if args.no_faults:
+        sc = dataclasses.replace(sc, faults=())
     opts = sc.options
     if args.no_truth:
         opts = dataclasses.replace(opts, publish_truth=False)

@@ -1,0 +1,147 @@
+"""``qball-companion``: the companion process against a plant, serving a ground station."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+import os
+import signal
+import sys
+from pathlib import Path
+from types import FrameType
+
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")  # 2 BLAS threads on 2 cores: 4-5x worse p99
+
+import numpy as np
+
+from companion import scenario as scenario_mod
+from companion.cli import Parser, join_negative_values
+from companion.core import CompanionCore, StepOutput
+from companion.errors import ConfigError
+from companion.gcs import GroundStation
+from companion.link import UdpServerLink, open_link, parse_url
+from companion.session import LinkError, Session
+
+PROGRESS_PERIOD_S = 1.0
+
+
+def build_parser() -> Parser:
+    p = Parser(
+        prog="qball-companion",
+        description="The fault-tolerant flight companion: flies "
+        "a qball-sitl plant over MAVLink and serves a ground-station port.",
+    )
+    p.add_argument(
+        "--plant",
+        default="udpout:127.0.0.1:14560",
+        metavar="URL",
+        help="the plant, udpout:HOST:PORT (default %(default)s)",
+    )
+    p.add_argument(
+        "--gcs",
+        metavar="URL",
+        help="ground-station port: udpout:HOST:PORT to send to a listening GCS "
+        "(MAVProxy --master=udpin:..., QGroundControl), or udpin:HOST:PORT to bind",
+    )
+    p.add_argument("--scenario", metavar="FILE", help="scenario TOML (default: the paper's move)")
+    p.add_argument(
+        "--mode",
+        choices=[m.value for m in scenario_mod.Mode],
+        help="overrides the scenario's [companion] mode",
+    )
+    p.add_argument(
+        "--realtime",
+        action="store_true",
+        help="the plant runs on the wall clock (qball-sitl --realtime)",
+    )
+    p.add_argument("--duration-s", type=float, metavar="S", help="overrides duration_s")
+    p.add_argument("--result", metavar="FILE", help="write this flight's summary record (JSON)")
+    p.add_argument("--quiet", action="store_true", help="no progress lines")
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(join_negative_values(sys.argv[1:] if argv is None else argv))
+    try:
+        sc = scenario_mod.load(args.scenario) if args.scenario else scenario_mod.CompanionScenario()
+        if args.mode:
+            sc = dataclasses.replace(sc, mode=scenario_mod.Mode(args.mode))
+        if args.duration_s is not None:
+            if not (math.isfinite(args.duration_s) and args.duration_s > 0):
+                raise ConfigError(f"--duration-s must be > 0, got {args.duration_s}")
+            sc = dataclasses.replace(sc, duration_s=args.duration_s)
+        if parse_url(args.plant)[0] != "udpout":
+            raise ConfigError(
+                f"--plant {args.plant!r}: the companion connects: use udpout:HOST:PORT"
+            )
+        core = CompanionCore(sc)
+        plant = open_link(args.plant)
+        gcs_link = open_link(args.gcs) if args.gcs else None
+    except ConfigError as exc:
+        print(f"qball-companion: error: {exc}", file=sys.stderr)
+        return 2
+    if isinstance(gcs_link, UdpServerLink):
+        host, port = gcs_link.address
+        print(f"qball-companion: ground station on udpin:{host}:{port}", flush=True)
+    session = Session(
+        core, plant, GroundStation(gcs_link) if gcs_link else None, lockstep=not args.realtime
+    )
+    _install_stop(session)
+    if not args.quiet:
+        session.on_step = _progress(sc.duration_s)
+        session.on_event_text = lambda text: print(f"qball-companion: {text}", flush=True)
+    try:
+        summary = session.run(sc.duration_s)
+    except LinkError as exc:
+        print(f"qball-companion: error: {exc} (plant {args.plant})", file=sys.stderr)
+        return 1
+    except KeyboardInterrupt:
+        print("qball-companion: interrupted", file=sys.stderr)
+        return 130
+    finally:
+        plant.close()
+        if gcs_link is not None:
+            gcs_link.close()
+    if args.result:
+        Path(args.result).write_text(
+            json.dumps(summary, indent=2, allow_nan=False if _finite(summary) else True) + "\n"
+        )
+    if not args.quiet:
+        print(
+            f"qball-companion: done: {summary['steps']} steps, goal reached "
+            f"{summary['goal_reached']}, final error {summary['final_error_m'] * 100:.2f} cm",
+            flush=True,
+        )
+    return 130 if summary["interrupted"] else 0
+
+
+def _finite(summary: dict[str, object]) -> bool:
+    return all(not (isinstance(v, float) and not math.isfinite(v)) for v in summary.values())
+
+
+def _progress(duration_s: float):
+    state = {"next": 0.0}
+
+    def show(out: StepOutput, x: np.ndarray) -> None:
+        if out.t_s >= state["next"]:
+            state["next"] = out.t_s + PROGRESS_PERIOD_S
+            print(
+                f"qball-companion: t={out.t_s:6.2f}/{duration_s:.1f} s  x={x[0]:+.3f} "
+                f"y={x[2]:+.3f} z={x[4]:+.3f} m  pitch={np.degrees(-x[6]):+5.1f} deg",
+                flush=True,
+            )
+
+    return show
+
+
+def _install_stop(session: Session) -> None:
+    def handle(signum: int, frame: FrameType | None) -> None:
+        session.stop_requested = True
+
+    signal.signal(signal.SIGINT, handle)
+    signal.signal(signal.SIGTERM, handle)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

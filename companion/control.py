@@ -1,0 +1,117 @@
+"""The baseline controller (SPEC 3.2): LQR with integral action on the linear model (38)/(39).
+
+Designed once with python-control's ``lqr(..., integral_action=C_f)``: the integrators
+act on the flat outputs' tracking errors (z, x, y, psi). The law tracks the flat
+reference states (43) around the flat feed-forward (44)::
+
+    u_nom = u_ff - K_x (x - x_ref) - K_i xi,      xi' = C_f (x - x_ref)
+
+and maps the wrench to PWM by inverting (37). Saturated motors freeze the integrators
+(conditional integration), which is the anti-windup.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+import control
+import numpy as np
+
+from companion.errors import ConfigError
+from companion.model import ModelParams
+from companion.planning.quadrotor import N_STATES, linear_model, unmixer
+
+N_INTEGRATORS = 4
+
+
+@dataclass(frozen=True)
+class LqrWeights:
+    """Diagonal LQR weights: state (12, paper order), integrators (z, x, y, psi), wrench (4).
+
+    The defaults keep the attitude loop (about 4 rad/s) well inside the 15 rad/s motor
+    lag that the design model (38) leaves out.
+    """
+
+    q_state: tuple[float, ...] = (8.0, 4.0, 8.0, 4.0, 40.0, 10.0, 2.0, 0.2, 2.0, 0.2, 2.0, 0.2)
+    q_integral: tuple[float, ...] = (20.0, 2.0, 2.0, 0.5)
+    r_wrench: tuple[float, ...] = (0.5, 400.0, 400.0, 200.0)
+
+    @classmethod
+    def from_table(cls, table: dict[str, Any]) -> LqrWeights:
+        out = {}
+        for name, size in (("q_state", N_STATES), ("q_integral", N_INTEGRATORS), ("r_wrench", 4)):
+            if name not in table:
+                continue
+            v = table[name]
+            if (
+                not isinstance(v, list)
+                or len(v) != size
+                or not all(
+                    isinstance(x, int | float) and not isinstance(x, bool) and x >= 0 for x in v
+                )
+            ):
+                raise ConfigError(f"[companion.lqr] {name} must be {size} non-negative numbers")
+            out[name] = tuple(float(x) for x in v)
+        unknown = set(table) - {"q_state", "q_integral", "r_wrench"}
+        if unknown:
+            raise ConfigError(f"[companion.lqr] unknown field '{sorted(unknown)[0]}'")
+        weights = cls(**out)
+        if min(weights.r_wrench) <= 0:
+            raise ConfigError("[companion.lqr] r_wrench must be positive")
+        return weights
+
+
+@dataclass(frozen=True)
+class LqrGains:
+    K_x: np.ndarray  # (4, 12)
+    K_i: np.ndarray  # (4, 4)
+    Cf: np.ndarray  # (4, 12)
+
+
+def design(p: ModelParams, weights: LqrWeights) -> LqrGains:
+    """LQR with integral action on (39), by python-control (design once, never in the loop)."""
+    m = linear_model(p)
+    sys = control.ss(m.A, m.B, np.eye(N_STATES), np.zeros((N_STATES, 4)))
+    Q = np.diag(np.concatenate([weights.q_state, weights.q_integral]))
+    R = np.diag(weights.r_wrench)
+    K, _, _ = control.lqr(sys, Q, R, integral_action=m.Cf)
+    K = np.asarray(K)
+    return LqrGains(K[:, :N_STATES].copy(), K[:, N_STATES:].copy(), m.Cf)
+
+
+@dataclass(frozen=True)
+class ControlTerms:
+    """One step of the baseline law, kept for the recorder."""
+
+    wrench_ff: np.ndarray
+    wrench_fb: np.ndarray
+    pwm_nom: np.ndarray  # unsaturated, before any fault compensation
+    integrator: np.ndarray
+
+
+@dataclass
+class LqrController:
+    """The discrete-time shell of the law: integrator state and anti-windup."""
+
+    params: ModelParams
+    gains: LqrGains
+    xi: np.ndarray = field(default_factory=lambda: np.zeros(N_INTEGRATORS))
+
+    def nominal(self, x: np.ndarray, x_ref: np.ndarray, wrench_ff: np.ndarray) -> ControlTerms:
+        """u_nom in PWM (unsaturated) from state, reference state and feed-forward wrench."""
+        err = x - x_ref
+        fb = -self.gains.K_x @ err - self.gains.K_i @ self.xi
+        pwm = unmixer(self.params) @ (wrench_ff + fb)
+        return ControlTerms(wrench_ff, fb, pwm, self.xi.copy())
+
+    def integrate(self, x: np.ndarray, x_ref: np.ndarray, saturated: bool, dt_s: float) -> None:
+        """Advance the integrators one period, unless a motor is saturated (anti-windup)."""
+        if not saturated:
+            self.xi = self.xi + dt_s * (self.gains.Cf @ (x - x_ref))
+
+
+def saturate(pwm: np.ndarray, pwm_max: float) -> tuple[np.ndarray, np.ndarray]:
+    """Clip to [0, pwm_max]; returns the clipped PWM and which motors were clipped."""
+    clipped = np.clip(pwm, 0.0, pwm_max)
+    return clipped, clipped != pwm

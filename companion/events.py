@@ -1,0 +1,22 @@
+"""What the companion decided, as typed events (SPEC 3.5): kept for the log, sent as STATUSTEXT."""
+
+from __future__ import annotations
+
+import enum
+from dataclasses import dataclass
+
+from companion.planning.certificate import Certificate
+
+
+class EventKind(enum.Enum):
+    PLAN = "plan"  # a trajectory was planned (mission start, new goal, re-plan)
+    GOAL_ACCEPTED = "goal_accepted"
+    GOAL_REFUSED = "goal_refused"
+
+
+@dataclass(frozen=True)
+class Event:
+    t_s: float
+    kind: EventKind
+    text: str  # one line a person can read; the STATUSTEXT is its first 50 characters
+    certificate: Certificate | None = None

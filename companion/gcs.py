@@ -1,0 +1,102 @@
+"""The ground-station port (SPEC 4): what MAVProxy or QGroundControl sees, and goals from it.
+
+Forwards the plant's HEARTBEAT, ATTITUDE and LOCAL_POSITION_NED byte for byte, sends
+the reference as POSITION_TARGET_LOCAL_NED and events as STATUSTEXT, and turns a
+SET_POSITION_TARGET_LOCAL_NED into a goal request.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+
+from companion.frames import xyz_to_ned
+from companion.link import Link
+from companion.mav import SYSTEM, mavlink, new_codec, parse_datagram
+from companion.planning.quadrotor import IVX, IVY, IVZ, IX, IY, IZ
+
+FORWARDED = ("HEARTBEAT", "ATTITUDE", "LOCAL_POSITION_NED")
+POSITION_IGNORED = (
+    mavlink.POSITION_TARGET_TYPEMASK_X_IGNORE
+    | mavlink.POSITION_TARGET_TYPEMASK_Y_IGNORE
+    | mavlink.POSITION_TARGET_TYPEMASK_Z_IGNORE
+)
+ACC_IGNORED = (
+    mavlink.POSITION_TARGET_TYPEMASK_AX_IGNORE
+    | mavlink.POSITION_TARGET_TYPEMASK_AY_IGNORE
+    | mavlink.POSITION_TARGET_TYPEMASK_AZ_IGNORE
+    | mavlink.POSITION_TARGET_TYPEMASK_YAW_IGNORE
+    | mavlink.POSITION_TARGET_TYPEMASK_YAW_RATE_IGNORE
+)
+
+
+class GroundStation:
+    def __init__(self, link: Link) -> None:
+        self.link = link
+        self.codec = new_codec()
+        self.bad_frames = 0
+
+    def forward(self, msg: Any) -> None:
+        if msg.get_type() in FORWARDED:
+            self.link.send(msg.get_msgbuf())
+
+    def reference(self, t_ms: int, x_ref: np.ndarray) -> None:
+        n, e, d = xyz_to_ned(x_ref[IX], x_ref[IY], x_ref[IZ])
+        vn, ve, vd = xyz_to_ned(x_ref[IVX], x_ref[IVY], x_ref[IVZ])
+        msg = self.codec.position_target_local_ned_encode(
+            t_ms & 0xFFFFFFFF,
+            mavlink.MAV_FRAME_LOCAL_NED,
+            ACC_IGNORED,
+            n,
+            e,
+            d,
+            vn,
+            ve,
+            vd,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+        )
+        self.link.send(msg.pack(self.codec))
+
+    def text(self, text: str, severity: int = mavlink.MAV_SEVERITY_INFO) -> None:
+        frame = self.codec.statustext_encode(severity, text.encode("ascii", "replace")[:50])
+        self.link.send(frame.pack(self.codec))
+
+    def heartbeat(self) -> None:
+        hb = self.codec.heartbeat_encode(
+            mavlink.MAV_TYPE_ONBOARD_CONTROLLER,
+            mavlink.MAV_AUTOPILOT_INVALID,
+            0,
+            0,
+            mavlink.MAV_STATE_ACTIVE,
+        )
+        self.link.send(hb.pack(self.codec))
+
+    def goals(self) -> list[tuple[float, float, float] | str]:
+        """Goal requests received since the last call: NED positions, or why one is unusable."""
+        out: list[tuple[float, float, float] | str] = []
+        for data in self.link.recv(0.0):
+            messages, truncated = parse_datagram(self.codec, data)
+            self.bad_frames += truncated > 0
+            for m in messages:
+                kind = m.get_type()
+                if kind == "BAD_DATA" or kind.startswith("UNKNOWN_"):
+                    self.bad_frames += 1
+                elif kind == "SET_POSITION_TARGET_LOCAL_NED" and m.target_system in (0, SYSTEM):
+                    out.append(_goal(m))
+        return out
+
+
+def _goal(m: Any) -> tuple[float, float, float] | str:
+    if m.coordinate_frame != mavlink.MAV_FRAME_LOCAL_NED:
+        return f"frame {m.coordinate_frame} not supported, use LOCAL_NED (1)"
+    if m.type_mask & POSITION_IGNORED:
+        return "the target has no position"
+    if not all(math.isfinite(v) for v in (m.x, m.y, m.z)):
+        return "non-finite position"
+    return (float(m.x), float(m.y), float(m.z))

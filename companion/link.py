@@ -1,0 +1,143 @@
+"""Transport behind one small interface: ``send(bytes)`` and ``recv(timeout) -> [bytes]``.
+
+``UdpClientLink`` connects to a bound peer and sends first (``udpout``, the plant);
+``UdpServerLink`` binds and answers whoever talks to it (``udpin``, a ground station
+that connects to us); ``LoopbackLink`` pairs two endpoints in-process for unit tests.
+"""
+
+from __future__ import annotations
+
+import collections
+import contextlib
+import select
+import socket
+from typing import Protocol
+
+from companion.errors import ConfigError
+
+MAX_DATAGRAM = 65535
+PEER_LIMIT = 8
+
+
+class Link(Protocol):
+    def send(self, data: bytes) -> None: ...
+
+    def recv(self, timeout_s: float) -> list[bytes]: ...
+
+    def close(self) -> None: ...
+
+
+def parse_url(url: str) -> tuple[str, str, int]:
+    """``udpin:HOST:PORT`` / ``udpout:HOST:PORT`` (``udp:`` = udpin, as mavutil reads it)."""
+    scheme, _, rest = url.partition(":")
+    host, _, port_text = rest.rpartition(":")
+    if scheme not in ("udpin", "udpout", "udp") or not host or not port_text.isdigit():
+        raise ConfigError(f"{url!r}: expected udpin:HOST:PORT or udpout:HOST:PORT")
+    port = int(port_text)
+    if port > 65535 or (scheme == "udpout" and port == 0):
+        raise ConfigError(f"{url!r}: bad port {port}")
+    return ("udpin" if scheme == "udp" else scheme), host, port
+
+
+def open_link(url: str) -> UdpClientLink | UdpServerLink:
+    scheme, host, port = parse_url(url)
+    return UdpClientLink(host, port) if scheme == "udpout" else UdpServerLink(host, port)
+
+
+class _Udp:
+    def __init__(self) -> None:
+        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self.sock.setblocking(False)
+
+    def _drain(self, timeout_s: float) -> list[tuple[bytes, tuple[str, int]]]:
+        ready, _, _ = select.select([self.sock], [], [], max(timeout_s, 0.0))
+        out: list[tuple[bytes, tuple[str, int]]] = []
+        if not ready:
+            return out
+        while True:
+            try:
+                out.append(self.sock.recvfrom(MAX_DATAGRAM))
+            except (BlockingIOError, InterruptedError):
+                return out
+            except ConnectionRefusedError:  # ICMP from a peer that is gone
+                continue
+
+    def _sendto(self, data: bytes, addr: tuple[str, int]) -> None:
+        with contextlib.suppress(BlockingIOError, ConnectionRefusedError, InterruptedError):
+            self.sock.sendto(data, addr)
+
+    def close(self) -> None:
+        self.sock.close()
+
+
+class UdpClientLink(_Udp):
+    """Sends to a fixed peer from an ephemeral local port; accepts only that peer's datagrams."""
+
+    def __init__(self, host: str, port: int) -> None:
+        super().__init__()
+        self.peer = (host, port)
+        self.sock.bind(("127.0.0.1" if host in ("127.0.0.1", "localhost") else "0.0.0.0", 0))
+
+    def send(self, data: bytes) -> None:
+        self._sendto(data, self.peer)
+
+    def recv(self, timeout_s: float) -> list[bytes]:
+        return [d for d, a in self._drain(timeout_s) if a == self.peer]
+
+
+class UdpServerLink(_Udp):
+    """Bound socket; sends to every peer heard from (at most :data:`PEER_LIMIT`)."""
+
+    def __init__(self, host: str, port: int) -> None:
+        super().__init__()
+        try:
+            self.sock.bind((host, port))
+        except OSError as exc:
+            self.sock.close()
+            raise ConfigError(f"cannot bind udpin:{host}:{port} ({exc.strerror})") from None
+        self.peers: collections.OrderedDict[tuple[str, int], None] = collections.OrderedDict()
+
+    @property
+    def address(self) -> tuple[str, int]:
+        host, port = self.sock.getsockname()
+        return host, port
+
+    def send(self, data: bytes) -> None:
+        for addr in self.peers:
+            self._sendto(data, addr)
+
+    def recv(self, timeout_s: float) -> list[bytes]:
+        out = []
+        for data, addr in self._drain(timeout_s):
+            self.peers[addr] = None
+            self.peers.move_to_end(addr)
+            while len(self.peers) > PEER_LIMIT:
+                self.peers.popitem(last=False)
+            out.append(data)
+        return out
+
+
+class LoopbackLink:
+    """One end of an in-process pair; :func:`loopback_pair` makes two that talk to each other."""
+
+    def __init__(self) -> None:
+        self.inbox: collections.deque[bytes] = collections.deque()
+        self.other: LoopbackLink | None = None
+
+    def send(self, data: bytes) -> None:
+        assert self.other is not None
+        self.other.inbox.append(data)
+
+    def recv(self, timeout_s: float) -> list[bytes]:
+        out = list(self.inbox)
+        self.inbox.clear()
+        return out
+
+    def close(self) -> None:
+        self.inbox.clear()
+
+
+def loopback_pair() -> tuple[LoopbackLink, LoopbackLink]:
+    a, b = LoopbackLink(), LoopbackLink()
+    a.other, b.other = b, a
+    return a, b

@@ -1,0 +1,201 @@
+"""``qball-ftc run`` and ``qball-ftc demo``: plant and companion as two processes over UDP.
+
+For each mode it starts ``qball-sitl`` on a free loopback port and ``qball-companion``
+against it, relays the companion's progress, and on Ctrl-C stops both. Then it writes
+``DIR/summary.json`` (one record per mode, SPEC 7.3) and prints a comparison table.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import re
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+from companion import scenario as scenario_mod
+from companion.errors import ConfigError
+
+PAPER_SCENARIO = Path(__file__).resolve().parents[1] / "scenarios" / "paper-fig8.toml"
+STARTUP_S = 30.0
+
+
+def add_parsers(sub: Any) -> None:
+    run = sub.add_parser(
+        "run",
+        help="fly a scenario: plant + companion over loopback UDP",
+        description="Start qball-sitl and qball-companion over loopback UDP, fly "
+        "the scenario in each mode, write DIR/summary.json and print a table.",
+    )
+    run.add_argument("--scenario", required=True, metavar="FILE")
+    run.add_argument("--out", required=True, metavar="DIR")
+    run.add_argument(
+        "--mode",
+        action="append",
+        choices=[m.value for m in scenario_mod.Mode],
+        help="mode to fly (repeatable; default: the scenario's)",
+    )
+    run.add_argument("--realtime", action="store_true", help="fly on the wall clock at 200 Hz")
+    run.add_argument("--quiet", action="store_true", help="no progress lines")
+    run.set_defaults(run=_run)
+    demo = sub.add_parser(
+        "demo",
+        help="run the shipped paper scenario in every mode",
+        description="qball-ftc run on scenarios/paper-fig8.toml in every mode.",
+    )
+    demo.add_argument("--out", default="out/demo", metavar="DIR")
+    demo.add_argument("--quiet", action="store_true")
+    demo.set_defaults(run=_demo)
+
+
+def _demo(args: argparse.Namespace) -> int:
+    modes = [scenario_mod.Mode.NOMINAL.value, scenario_mod.Mode.PASSIVE.value]
+    return fly(PAPER_SCENARIO, Path(args.out), modes, realtime=False, quiet=args.quiet)
+
+
+def _run(args: argparse.Namespace) -> int:
+    scenario = Path(args.scenario)
+    sc = scenario_mod.load(scenario)  # a bad file stops here with one line
+    modes = args.mode or [sc.mode.value]
+    return fly(scenario, Path(args.out), modes, args.realtime, args.quiet)
+
+
+def fly(scenario: Path, out: Path, modes: list[str], realtime: bool, quiet: bool) -> int:
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise ConfigError(f"--out {out}: cannot create ({exc.strerror})") from None
+    results: dict[str, Any] = {}
+    for mode in modes:
+        if not quiet:
+            print(f"== {mode} ==", flush=True)
+        results[mode] = _fly_one(scenario, out, mode, realtime, quiet)
+        (out / "summary.json").write_text(json.dumps(results, indent=2) + "\n")
+    print(table(results))
+    print(f"summary: {out / 'summary.json'}")
+    return 0 if all(r.get("ok") for r in results.values()) else 1
+
+
+def _fly_one(scenario: Path, out: Path, mode: str, realtime: bool, quiet: bool) -> dict[str, Any]:
+    env = dict(os.environ, OPENBLAS_NUM_THREADS="1", PYTHONUNBUFFERED="1")
+    clock = ["--realtime"] if realtime else []
+    sitl_args = [
+        sys.executable,
+        "-m",
+        "sitl",
+        "--listen",
+        "udpin:127.0.0.1:0",
+        "--scenario",
+        str(scenario),
+        *clock,
+    ]
+    if mode == scenario_mod.Mode.NOMINAL.value:
+        sitl_args.append("--no-faults")
+    plant = subprocess.Popen(
+        sitl_args, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env
+    )
+    result_file = out / f"{mode}.result.json"
+    result_file.unlink(missing_ok=True)
+    companion: subprocess.Popen[str] | None = None
+    try:
+        port = _plant_port(plant)
+        companion = subprocess.Popen(
+            [
+                sys.executable,
+                "-m",
+                "companion.companion_cli",
+                "--plant",
+                f"udpout:127.0.0.1:{port}",
+                "--gcs",
+                "udpin:127.0.0.1:0",
+                "--scenario",
+                str(scenario),
+                "--mode",
+                mode,
+                "--result",
+                str(result_file),
+                *clock,
+            ],
+            stdout=subprocess.PIPE,
+            stderr=subprocess.STDOUT,
+            text=True,
+            env=env,
+        )
+        assert companion.stdout is not None
+        for line in companion.stdout:
+            if not quiet:
+                print("  " + line.rstrip(), flush=True)
+        rc = companion.wait()
+    except KeyboardInterrupt:
+        for proc in (companion, plant):
+            if proc is not None and proc.poll() is None:
+                proc.send_signal(signal.SIGINT)
+        _reap(companion, plant)
+        raise
+    finally:
+        if plant.poll() is None:
+            plant.terminate()
+        _reap(plant)
+    if rc != 0 or not result_file.exists():
+        return {"ok": False, "error": f"companion exited with {rc}"}
+    record = json.loads(result_file.read_text())
+    record["ok"] = True
+    return record
+
+
+def _plant_port(plant: subprocess.Popen[str]) -> int:
+    assert plant.stdout is not None
+    deadline = time.monotonic() + STARTUP_S
+    line = plant.stdout.readline()
+    match = re.search(r"udpin:127\.0\.0\.1:(\d+)", line)
+    if not match or time.monotonic() > deadline:
+        err = plant.stderr.read() if plant.stderr else ""
+        raise ConfigError(f"the plant did not start: {(line + err).strip()}")
+    return int(match.group(1))
+
+
+def _reap(*procs: subprocess.Popen[str] | None) -> None:
+    for proc in procs:
+        if proc is None:
+            continue
+        try:
+            proc.wait(timeout=10)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait()
+
+
+def _fmt(v: Any, spec: str) -> str:
+    if v is None or (isinstance(v, float) and not math.isfinite(v)):
+        return format("-", ">" + re.sub(r"\D.*", "", spec))
+    return format(v, spec)
+
+
+def table(results: dict[str, Any]) -> str:
+    """The comparison table of SPEC 3.6."""
+    head = (
+        f"{'mode':<11} {'goal':<5} {'mission s':>9} {'final cm':>8} {'rmse cm':>7} "
+        f"{'peak PWM (1..4)':<31} {'sat s (1..4)':<23} {'detect s':>8} {'motor':>5} "
+        f"{'w est':>6} {'replan':>6}"
+    )
+    lines = [head, "-" * len(head)]
+    for mode, r in results.items():
+        if not r.get("ok"):
+            lines.append(f"{mode:<11} failed: {r.get('error')}")
+            continue
+        lines.append(
+            f"{mode:<11} {'yes' if r['goal_reached'] else 'no':<5} "
+            f"{_fmt(r['mission_time_s'], '9.2f')} {_fmt(r['final_error_m'] * 100, '8.2f')} "
+            f"{_fmt(r['rmse_m'] * 100, '7.2f')} "
+            f"{' '.join(f'{v:.4f}' for v in r['peak_pwm']):<31} "
+            f"{' '.join(f'{v:.2f}' for v in r['saturated_time_s']):<23} "
+            f"{_fmt(r['detected_at_s'], '8.3f')} {_fmt(r['diagnosed_motor'], '5d')} "
+            f"{_fmt(r['loss_estimate'], '6.3f')} {'yes' if r['replanned'] else 'no':>6}"
+        )
+    return "\n".join(lines)

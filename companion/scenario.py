@@ -1,0 +1,162 @@
+"""The companion's view of a scenario TOML file (SPEC 7.2), validated into dataclasses.
+
+The companion owns ``[model]`` (defaulting to ``[vehicle]``), ``[mission]`` and
+``[companion]``; the plant validates its own tables. Errors name the field, in one line.
+"""
+
+from __future__ import annotations
+
+import enum
+import math
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from companion.control import LqrWeights
+from companion.errors import ConfigError
+from companion.model import ModelParams
+
+TOP_LEVEL = {
+    "name", "duration_s", "seed", "vehicle", "model", "mission", "faults", "sensors",
+    "companion", "sitl",
+}  # fmt: skip
+
+
+class Mode(enum.Enum):
+    """The four ways to fly a scenario (SPEC 3.6)."""
+
+    NOMINAL = "nominal"  # no fault injected
+    PASSIVE = "passive"  # fault, nominal law, nominal reference (Fig. 5)
+    FTC = "ftc"  # fault, compensation (31)-(34), nominal reference (Fig. 7)
+    FTC_REPLAN = "ftc+replan"  # fault, compensation and re-planning (Fig. 8)
+
+
+@dataclass(frozen=True)
+class MissionSpec:
+    """Where to fly (NED metres) and under which bounds."""
+
+    start_ned_m: tuple[float, float, float] = (0.0, 0.0, -0.5)
+    goal_ned_m: tuple[float, float, float] = (-1.5, 0.0, -0.5)
+    start_at_s: float = 5.0
+    theta_max_deg: float = 15.0
+    phi_max_deg: float = 15.0
+    rho: float = 1.0
+
+
+@dataclass(frozen=True)
+class CompanionScenario:
+    name: str = "default"
+    duration_s: float = 20.0
+    seed: int = 1
+    model: ModelParams = field(default_factory=ModelParams)
+    mission: MissionSpec = field(default_factory=MissionSpec)
+    mode: Mode = Mode.NOMINAL
+    lqr: LqrWeights = field(default_factory=LqrWeights)
+
+
+def load(path: str | Path) -> CompanionScenario:
+    """Read and validate a scenario file; every problem is a one-line :class:`ConfigError`."""
+    try:
+        text = Path(path).read_text(encoding="utf-8")
+    except OSError as exc:
+        raise ConfigError(f"scenario {path}: cannot read ({exc.strerror})") from None
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(f"scenario {path}: not valid TOML ({exc})") from None
+    try:
+        return parse(data)
+    except ConfigError as exc:
+        raise ConfigError(f"scenario {path}: {exc}") from None
+
+
+def parse(data: dict[str, Any]) -> CompanionScenario:
+    for key in data:
+        if key not in TOP_LEVEL:
+            raise ConfigError(
+                f"unknown top-level field '{key}' (known: {', '.join(sorted(TOP_LEVEL))})"
+            )
+    name = data.get("name", "default")
+    if not isinstance(name, str):
+        raise ConfigError(f"name must be a string, got {name!r}")
+    duration = _number(data, "duration_s", "duration_s", 20.0)
+    if duration <= 0.0:
+        raise ConfigError(f"duration_s must be > 0, got {duration}")
+    seed = data.get("seed", 1)
+    if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
+        raise ConfigError(f"seed must be a non-negative integer, got {seed!r}")
+    model_table = data.get("model", data.get("vehicle", {}))
+    where = "model" if "model" in data else "vehicle"
+    model = ModelParams.from_table(_table(model_table, where), where)
+    comp = _table(data.get("companion", {}), "companion")
+    for key in comp:
+        if key not in ("mode", "lqr"):
+            raise ConfigError(f"[companion] unknown field '{key}' (known: lqr, mode)")
+    try:
+        mode = Mode(comp.get("mode", "nominal"))
+    except ValueError:
+        names = ", ".join(m.value for m in Mode)
+        raise ConfigError(
+            f"[companion] mode must be one of {names}, got {comp['mode']!r}"
+        ) from None
+    return CompanionScenario(
+        name=name,
+        duration_s=duration,
+        seed=seed,
+        model=model,
+        mission=_mission(_table(data.get("mission", {}), "mission")),
+        mode=mode,
+        lqr=LqrWeights.from_table(_table(comp.get("lqr", {}), "companion.lqr")),
+    )
+
+
+def _mission(t: dict[str, Any]) -> MissionSpec:
+    known = set(MissionSpec.__dataclass_fields__)
+    for key in t:
+        if key not in known:
+            raise ConfigError(
+                f"[mission] unknown field '{key}' (known: {', '.join(sorted(known))})"
+            )
+    d = MissionSpec()
+    start = _vec3(t.get("start_ned_m", list(d.start_ned_m)), "start_ned_m")
+    goal = _vec3(t.get("goal_ned_m", list(d.goal_ned_m)), "goal_ned_m")
+    start_at = _number(t, "start_at_s", "[mission] start_at_s", d.start_at_s)
+    theta = _number(t, "theta_max_deg", "[mission] theta_max_deg", d.theta_max_deg)
+    phi = _number(t, "phi_max_deg", "[mission] phi_max_deg", d.phi_max_deg)
+    rho = _number(t, "rho", "[mission] rho", d.rho)
+    if start_at < 0.0:
+        raise ConfigError(f"[mission] start_at_s must be >= 0, got {start_at}")
+    for key, v in (("theta_max_deg", theta), ("phi_max_deg", phi)):
+        if not 0.0 < v < 90.0:
+            raise ConfigError(f"[mission] {key} must be in (0, 90), got {v}")
+    if not 0.0 < rho <= 1.0:
+        raise ConfigError(f"[mission] rho must be in (0, 1], got {rho}")
+    return MissionSpec(start, goal, start_at, theta, phi, rho)
+
+
+def _table(value: Any, where: str) -> dict[str, Any]:
+    if not isinstance(value, dict):
+        raise ConfigError(f"[{where}] must be a table")
+    return value
+
+
+def _number(t: dict[str, Any], key: str, where: str, default: float) -> float:
+    v = t.get(key, default)
+    if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v):
+        raise ConfigError(f"{where} must be a finite number, got {v!r}")
+    return float(v)
+
+
+def _vec3(v: Any, key: str) -> tuple[float, float, float]:
+    if (
+        not isinstance(v, list)
+        or len(v) != 3
+        or not all(
+            isinstance(x, int | float) and not isinstance(x, bool) and math.isfinite(x) for x in v
+        )
+    ):
+        raise ConfigError(f"[mission] {key} must be three finite numbers, got {v!r}")
+    if v[2] > 0.0:
+        raise ConfigError(f"[mission] {key} down must be <= 0 (above ground), got {v[2]}")
+    return (float(v[0]), float(v[1]), float(v[2]))

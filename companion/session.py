@@ -1,0 +1,207 @@
+"""The companion's I/O shell: drives the core over the plant link, serves the ground station.
+
+In lockstep the companion is the clock: it sends one command per period and waits for
+that period's state, resending (same ``time_usec``: the plant answers again without
+stepping) when an answer is lost. In real time the plant's 200 Hz telemetry is the
+clock: every new state is answered with a command at once.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from companion.core import CompanionCore, StepOutput
+from companion.gcs import GroundStation
+from companion.link import Link
+from companion.mav import mavlink, new_codec, parse_datagram
+from companion.metrics import Metrics
+
+RESEND_S = 0.05
+MAX_RESENDS = 200  # 10 s without an answer: the plant is gone
+HANDSHAKE_S = 15.0
+HEARTBEAT_S = 1.0
+GCS_POLL_STEPS = 10
+
+
+class LinkError(RuntimeError):
+    """The plant stopped answering; the message says for how long and where."""
+
+
+def pwm_norm_to_us(pwm_norm: np.ndarray, pwm_max: float) -> list[int]:
+    """SPEC 2.2's mapping inverted: ``us = 1000 + 1000 u / u_max``, rounded."""
+    return [int(round(1000 + 1000 * min(max(u, 0.0), pwm_max) / pwm_max)) for u in pwm_norm]
+
+
+@dataclass
+class LinkCounters:
+    resends: int = 0
+    bad_frames: int = 0
+    rejected_state: int = 0
+
+
+@dataclass
+class Session:
+    core: CompanionCore
+    plant: Link
+    gcs: GroundStation | None = None
+    lockstep: bool = True
+    gcs_period_ms: int = 20  # reference and forwarded state at 50 Hz of simulation time
+    on_step: Callable[[StepOutput, np.ndarray], None] | None = None
+    on_event_text: Callable[[str], None] | None = None
+    counters: LinkCounters = field(default_factory=LinkCounters)
+    stop_requested: bool = False
+
+    def __post_init__(self) -> None:
+        self.codec = new_codec()
+        from companion.telemetry import StateAssembler
+
+        self.assembler = StateAssembler()
+        sc = self.core.scenario
+        self.metrics = Metrics(sc.mission.start_at_s, sc.model.control_period_s)
+        self._last_heartbeat = -HEARTBEAT_S
+        self._latest: tuple[int, np.ndarray] | None = None
+
+    # ---- the loop ----------------------------------------------------------------------
+
+    def run(self, duration_s: float) -> dict[str, Any]:
+        """Fly until ``duration_s`` of simulation time; returns the mode's summary record."""
+        wall0 = time.monotonic()
+        t_ms, x = self._handshake()
+        step = 0
+        while t_ms / 1000.0 < duration_s and not self.stop_requested:
+            t_s = t_ms / 1000.0
+            out = self.core.step(t_s, x)
+            self.metrics.add(out, x, self.core.mission.goal_xyz)
+            for e in out.events:
+                self._event(e.text)
+            if self.gcs is not None and t_ms % self.gcs_period_ms == 0:
+                self.gcs.reference(t_ms, out.x_ref)
+            if self.on_step is not None:
+                self.on_step(out, x)
+            frame = self.codec.servo_output_raw_encode(
+                (t_ms * 1000) & 0xFFFFFFFF,
+                0,
+                *pwm_norm_to_us(out.pwm_norm, self.core.params.pwm_max_norm),
+                0,
+                0,
+                0,
+                0,
+            ).pack(self.codec)
+            self.plant.send(frame)
+            self._housekeeping(step, t_s)
+            step += 1
+            t_ms, x = self._await_state(t_ms + 5 if self.lockstep else None, frame)
+        summary = self.metrics.summary(t_ms / 1000.0)
+        plan = self.core.mission.plan
+        summary.update(
+            {
+                "mode": self.core.scenario.mode.value,
+                "detected_at_s": None,
+                "diagnosed_motor": None,
+                "loss_estimate": None,
+                "replanned": False,
+                "t_f_s": plan.certificate.t_f_s if plan else None,
+                "t_frep_s": None,
+                "wall_time_s": time.monotonic() - wall0,
+                "resends": self.counters.resends,
+                "bad_frames": self.counters.bad_frames + self.assembler.rejected,
+                "interrupted": self.stop_requested,
+            }
+        )
+        return summary
+
+    def _housekeeping(self, step: int, t_s: float) -> None:
+        now = time.monotonic()
+        if now - self._last_heartbeat >= HEARTBEAT_S:
+            self._last_heartbeat = now
+            self.plant.send(self._heartbeat())
+            if self.gcs is not None:
+                self.gcs.heartbeat()
+        if self.gcs is not None and step % GCS_POLL_STEPS == 0:
+            for goal in self.gcs.goals():
+                if isinstance(goal, str):
+                    self._event(f"goal refused: {goal}")
+                else:
+                    self.core.set_goal(t_s, goal)
+
+    # ---- plant link ----------------------------------------------------------------------
+
+    def _handshake(self) -> tuple[int, np.ndarray]:
+        deadline = time.monotonic() + HANDSHAKE_S
+        while time.monotonic() < deadline:
+            self.plant.send(self._heartbeat())
+            got = self._receive(0.25, None)
+            if got is not None:
+                return got
+            if self.stop_requested:
+                break
+        raise LinkError(f"no state from the plant within {HANDSHAKE_S:.0f} s")
+
+    def _await_state(self, expected_ms: int | None, frame: bytes) -> tuple[int, np.ndarray]:
+        for _ in range(MAX_RESENDS):
+            got = self._receive(RESEND_S, expected_ms)
+            if got is not None:
+                return got
+            if self.stop_requested:
+                raise KeyboardInterrupt
+            if self.lockstep:
+                self.counters.resends += 1
+                self.plant.send(frame)
+        raise LinkError(f"the plant stopped answering ({MAX_RESENDS * RESEND_S:.0f} s)")
+
+    def _receive(self, timeout_s: float, expected_ms: int | None) -> tuple[int, np.ndarray] | None:
+        """Process plant traffic until the expected state (any new one if None) or timeout."""
+        deadline = time.monotonic() + timeout_s
+        newest: tuple[int, np.ndarray] | None = None
+        while True:
+            for data in self.plant.recv(max(deadline - time.monotonic(), 0.0)):
+                messages, truncated = parse_datagram(self.codec, data)
+                self.counters.bad_frames += truncated > 0
+                for m in messages:
+                    got = self._handle(m)
+                    if got is not None and (newest is None or got[0] > newest[0]):
+                        newest = got
+            if newest is not None and (expected_ms is None or newest[0] == expected_ms):
+                return newest
+            if time.monotonic() >= deadline:
+                return None
+
+    def _handle(self, m: Any) -> tuple[int, np.ndarray] | None:
+        kind = m.get_type()
+        if kind == "BAD_DATA" or kind.startswith("UNKNOWN_"):
+            self.counters.bad_frames += 1
+            return None
+        got = self.assembler.offer(m)
+        if kind == "NAMED_VALUE_FLOAT":
+            self.metrics.truth(m.time_boot_ms / 1000.0, m.name, m.value)
+        elif kind == "STATUSTEXT" and self.gcs is not None:
+            self.gcs.link.send(m.get_msgbuf())
+        if self.gcs is not None and (
+            kind == "HEARTBEAT"
+            or (
+                kind in ("ATTITUDE", "LOCAL_POSITION_NED")
+                and m.time_boot_ms % self.gcs_period_ms == 0
+            )
+        ):
+            self.gcs.forward(m)
+        return got
+
+    def _heartbeat(self) -> bytes:
+        return self.codec.heartbeat_encode(
+            mavlink.MAV_TYPE_ONBOARD_CONTROLLER,
+            mavlink.MAV_AUTOPILOT_INVALID,
+            0,
+            0,
+            mavlink.MAV_STATE_ACTIVE,
+        ).pack(self.codec)
+
+    def _event(self, text: str) -> None:
+        if self.gcs is not None:
+            self.gcs.text(text)
+        if self.on_event_text is not None:
+            self.on_event_text(text)
