@@ -9,7 +9,9 @@ import os
 import signal
 import sys
 from pathlib import Path
+from collections.abc import Callable
 from types import FrameType
+from typing import Any
 
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")  # 2 BLAS threads on 2 cores: 4-5x worse p99
 
@@ -104,9 +106,7 @@ def main(argv: list[str] | None = None) -> int:
         if gcs_link is not None:
             gcs_link.close()
     if args.result:
-        Path(args.result).write_text(
-            json.dumps(summary, indent=2, allow_nan=False if _finite(summary) else True) + "\n"
-        )
+        Path(args.result).write_text(json.dumps(_json_safe(summary), indent=2) + "\n")
     if not args.quiet:
         print(
             f"qball-companion: done: {summary['steps']} steps, goal reached "
@@ -116,11 +116,14 @@ def main(argv: list[str] | None = None) -> int:
     return 130 if summary["interrupted"] else 0
 
 
-def _finite(summary: dict[str, object]) -> bool:
-    return all(not (isinstance(v, float) and not math.isfinite(v)) for v in summary.values())
+def _json_safe(record: dict[str, Any]) -> dict[str, Any]:
+    """Non-finite numbers become null: JSON has no NaN."""
+    return {
+        k: None if isinstance(v, float) and not math.isfinite(v) else v for k, v in record.items()
+    }
 
 
-def _progress(duration_s: float):
+def _progress(duration_s: float) -> Callable[[StepOutput, np.ndarray], None]:
     state = {"next": 0.0}
 
     def show(out: StepOutput, x: np.ndarray) -> None:

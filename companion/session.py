@@ -34,7 +34,7 @@ class LinkError(RuntimeError):
 
 def pwm_norm_to_us(pwm_norm: np.ndarray, pwm_max: float) -> list[int]:
     """SPEC 2.2's mapping inverted: ``us = 1000 + 1000 u / u_max``, rounded."""
-    return [int(round(1000 + 1000 * min(max(u, 0.0), pwm_max) / pwm_max)) for u in pwm_norm]
+    return [round(1000 + 1000 * min(max(float(u), 0.0), pwm_max) / pwm_max) for u in pwm_norm]
 
 
 @dataclass

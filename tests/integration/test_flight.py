@@ -180,8 +180,8 @@ def run_through_relay(
 
 
 def test_lockstep_runs_give_identical_commands(sitl_factory: Any, tmp_path: Path) -> None:
-    a, ra, _ = run_through_relay(sitl_factory, tmp_path, lambda k: False)
-    b, rb, _ = run_through_relay(sitl_factory, tmp_path, lambda k: False)
+    a, _, _ = run_through_relay(sitl_factory, tmp_path, lambda k: False)
+    b, _, _ = run_through_relay(sitl_factory, tmp_path, lambda k: False)
     assert len(a.commands) == 1600
     assert a.commands == b.commands
     c, _, _ = run_through_relay(sitl_factory, tmp_path, lambda k: False, seed="4")
