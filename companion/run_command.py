@@ -8,6 +8,7 @@ against it, relays the companion's progress, and on Ctrl-C stops both. Then it w
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import math
 import os
@@ -147,6 +148,16 @@ def _fly_one(scenario: Path, out: Path, mode: str, realtime: bool, quiet: bool) 
     record = json.loads(result_file.read_text())
     record["ok"] = True
     return record
+
+
+def pin(pid: int) -> None:
+    """Put plant and companion on one CPU: in lockstep they take turns, and waking a process
+    on the other vCPU of this kind of VM costs more than the step itself (2x end to end,
+    docs/BENCHMARKS.md)."""
+    if hasattr(os, "sched_setaffinity"):
+        cpus = sorted(os.sched_getaffinity(0))
+        with contextlib.suppress(OSError):
+            os.sched_setaffinity(pid, {cpus[-1]})
 
 
 def _plant_port(plant: subprocess.Popen[str]) -> int:

@@ -1,0 +1,118 @@
+"""Companion compute per control step, and end-to-end lockstep speed over UDP.
+
+Run:  OPENBLAS_NUM_THREADS=1 python bench/companion_bench.py
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import os
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from _stats import summary
+
+from companion import scenario as cs
+from companion.core import CompanionCore
+from companion.run_command import pin
+from sitl import scenario as ss
+from sitl.plant import Plant
+
+ROOT = Path(__file__).resolve().parents[1]
+PAPER = ROOT / "scenarios" / "paper-fig8.toml"
+
+
+def state_vector(meas) -> np.ndarray:
+    (x, y, z), (vx, vy, vz) = meas.pos_xyz_m, meas.vel_xyz_mps
+    (th, ph, ps), (dth, dph, dps) = meas.euler_rad, meas.rates_radps
+    return np.array([x, vx, y, vy, z, vz, th, dth, ph, dph, ps, dps])
+
+
+def core_step(mode: str) -> list[float]:
+    """Time CompanionCore.step over the whole paper flight, the plant integrated in-process."""
+    plant_sc = ss.load(PAPER)
+    sc = dataclasses.replace(cs.load(PAPER), mode=cs.Mode(mode))
+    plant = Plant(plant_sc, np.random.default_rng(1))
+    core = CompanionCore(sc)
+    samples = []
+    while plant.t_s < sc.duration_s:
+        x = state_vector(plant.measure())
+        t0 = time.perf_counter_ns()
+        out = core.step(plant.t_s, x)
+        samples.append((time.perf_counter_ns() - t0) / 1000.0)
+        plant.step(tuple(float(u) for u in out.pwm_norm))
+    return samples
+
+
+def end_to_end(mode: str, pinned: bool, repeats: int = 3) -> list[float]:
+    """Simulated seconds per wall second of two processes in lockstep over loopback UDP."""
+    env = dict(os.environ, OPENBLAS_NUM_THREADS="1")
+    rates = []
+    with tempfile.TemporaryDirectory() as tmp:
+        for k in range(repeats):
+            plant = subprocess.Popen(
+                [
+                    sys.executable,
+                    "-m",
+                    "sitl",
+                    "--listen",
+                    "udpin:127.0.0.1:0",
+                    "--scenario",
+                    str(PAPER),
+                ],
+                stdout=subprocess.PIPE,
+                stderr=subprocess.DEVNULL,
+                text=True,
+                env=env,
+            )
+            if pinned:
+                pin(plant.pid)
+            assert plant.stdout is not None
+            port = plant.stdout.readline().split("udpin:127.0.0.1:")[1].split()[0]
+            result = Path(tmp) / f"{k}.json"
+            comp = subprocess.Popen(
+                [
+                    sys.executable,
+                    "-m",
+                    "companion.companion_cli",
+                    "--plant",
+                    f"udpout:127.0.0.1:{port}",
+                    "--scenario",
+                    str(PAPER),
+                    "--mode",
+                    mode,
+                    "--quiet",
+                    "--result",
+                    str(result),
+                ],
+                env=env,
+            )
+            if pinned:
+                pin(comp.pid)
+            assert comp.wait() == 0
+            plant.terminate()
+            plant.wait()
+            r = json.loads(result.read_text())
+            rates.append(r["steps"] * 0.005 / r["wall_time_s"])
+    return rates
+
+
+if __name__ == "__main__":
+    for mode in sys.argv[1:] or ["nominal"]:
+        print(f"[{mode}] companion core step (40 s flight):", summary(core_step(mode)))
+        for pinned in (True, False):
+            rates = end_to_end(mode, pinned)
+            how = "one CPU (as qball-ftc run)" if pinned else "free to use both CPUs "
+            print(
+                f"[{mode}] end to end, lockstep over UDP, {how}: median "
+                f"{statistics.median(rates):.1f}x real time "
+                f"(runs: {', '.join(f'{r:.1f}' for r in rates)})"
+            )
