@@ -29,13 +29,14 @@ N_INTEGRATORS = 4
 class LqrWeights:
     """Diagonal LQR weights: state (12, paper order), integrators (z, x, y, psi), wrench (4).
 
-    The defaults keep the attitude loop (about 4 rad/s) well inside the 15 rad/s motor
-    lag that the design model (38) leaves out.
+    The defaults put the pitch/roll loop near 10 rad/s, inside the 15 rad/s motor lag that
+    the design model (38) leaves out, and stiff enough that a 30 % loss on one motor
+    costs a few degrees of attitude rather than a dozen (docs/FDD.md has the tuning runs).
     """
 
-    q_state: tuple[float, ...] = (8.0, 4.0, 8.0, 4.0, 40.0, 10.0, 2.0, 0.2, 2.0, 0.2, 2.0, 0.2)
+    q_state: tuple[float, ...] = (8.0, 4.0, 8.0, 4.0, 40.0, 10.0, 8.0, 0.4, 8.0, 0.4, 2.0, 0.2)
     q_integral: tuple[float, ...] = (20.0, 2.0, 2.0, 0.5)
-    r_wrench: tuple[float, ...] = (0.5, 400.0, 400.0, 200.0)
+    r_wrench: tuple[float, ...] = (0.1, 10.0, 10.0, 200.0)
 
     @classmethod
     def from_table(cls, table: dict[str, Any]) -> LqrWeights:
@@ -104,6 +105,17 @@ class LqrController:
         fb = -self.gains.K_x @ err - self.gains.K_i @ self.xi
         pwm = unmixer(self.params) @ (wrench_ff + fb)
         return ControlTerms(wrench_ff, fb, pwm, self.xi.copy())
+
+    def retarget(
+        self, x: np.ndarray, x_ref: np.ndarray, wrench_ff: np.ndarray, wrench: np.ndarray
+    ) -> None:
+        """Bumpless transfer: set the integrators so that the law outputs ``wrench`` now.
+
+        ``K_i`` is square and invertible (one integrator per flat output), so any wrench
+        can be matched exactly at one instant; the proportional terms then act as before.
+        """
+        err = x - x_ref
+        self.xi = np.linalg.solve(self.gains.K_i, wrench_ff - self.gains.K_x @ err - wrench)
 
     def integrate(self, x: np.ndarray, x_ref: np.ndarray, saturated: bool, dt_s: float) -> None:
         """Advance the integrators one period, unless a motor is saturated (anti-windup)."""

@@ -9,9 +9,15 @@ from companion.planning.certificate import Certificate
 
 
 class EventKind(enum.Enum):
-    PLAN = "plan"  # a trajectory was planned (mission start, new goal, re-plan)
+    PLAN = "plan"  # a trajectory was planned (mission start, new goal)
     GOAL_ACCEPTED = "goal_accepted"
     GOAL_REFUSED = "goal_refused"
+    FAULT_DETECTED = "fault_detected"
+    FAULT_DIAGNOSED = "fault_diagnosed"
+    FTC_ON = "ftc_on"  # compensation (31)-(34) applied from t_r
+    CONTINUE = "continue"  # (28) holds over the remaining reference
+    REPLAN = "replan"  # (28) fails (or the move had not started): a new reference
+    ESTIMATOR_RESET = "estimator_reset"
 
 
 @dataclass(frozen=True)

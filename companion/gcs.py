@@ -63,6 +63,14 @@ class GroundStation:
         )
         self.link.send(msg.pack(self.codec))
 
+    def estimates(self, t_ms: int, w_hat: np.ndarray) -> None:
+        """The FDD's estimates as NAMED_VALUE_FLOAT ``W_HAT1..4``."""
+        for i, w in enumerate(w_hat):
+            msg = self.codec.named_value_float_encode(
+                t_ms & 0xFFFFFFFF, f"W_HAT{i + 1}".encode(), float(w)
+            )
+            self.link.send(msg.pack(self.codec))
+
     def text(self, text: str, severity: int = mavlink.MAV_SEVERITY_INFO) -> None:
         frame = self.codec.statustext_encode(severity, text.encode("ascii", "replace")[:50])
         self.link.send(frame.pack(self.codec))

@@ -23,7 +23,8 @@ from typing import Any
 from companion import scenario as scenario_mod
 from companion.errors import ConfigError
 
-PAPER_SCENARIO = Path(__file__).resolve().parents[1] / "scenarios" / "paper-fig8.toml"
+SCENARIOS = Path(__file__).resolve().parents[1] / "scenarios"
+DEMO_SCENARIOS = ("paper-fig8", "saturating")
 STARTUP_S = 30.0
 
 
@@ -56,8 +57,12 @@ def add_parsers(sub: Any) -> None:
 
 
 def _demo(args: argparse.Namespace) -> int:
-    modes = [scenario_mod.Mode.NOMINAL.value, scenario_mod.Mode.PASSIVE.value]
-    return fly(PAPER_SCENARIO, Path(args.out), modes, realtime=False, quiet=args.quiet)
+    modes = [m.value for m in scenario_mod.Mode]
+    rc = 0
+    for name in DEMO_SCENARIOS:
+        print(f"### {name}", flush=True)
+        rc |= fly(SCENARIOS / f"{name}.toml", Path(args.out) / name, modes, False, args.quiet)
+    return rc
 
 
 def _run(args: argparse.Namespace) -> int:

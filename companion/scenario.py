@@ -14,7 +14,10 @@ from pathlib import Path
 from typing import Any
 
 from companion.control import LqrWeights
+from companion.decision import ReplanConfig, Strategy
 from companion.errors import ConfigError
+from companion.fdd.diagnosis import DiagnosisConfig
+from companion.fdd.ukf import UkfConfig
 from companion.model import ModelParams
 
 TOP_LEVEL = {
@@ -53,6 +56,11 @@ class CompanionScenario:
     mission: MissionSpec = field(default_factory=MissionSpec)
     mode: Mode = Mode.NOMINAL
     lqr: LqrWeights = field(default_factory=LqrWeights)
+    ukf: UkfConfig = field(default_factory=UkfConfig)
+    diagnosis: DiagnosisConfig = field(default_factory=DiagnosisConfig)
+    replan: ReplanConfig = field(default_factory=ReplanConfig)
+    ftc_delay_s: float = 0.0  # t_r - t_d (the paper waited 100 samples, 0.5 s)
+    bumpless: bool = True  # hand over to the compensated law without a jump at t_r
 
 
 def load(path: str | Path) -> CompanionScenario:
@@ -90,9 +98,45 @@ def parse(data: dict[str, Any]) -> CompanionScenario:
     where = "model" if "model" in data else "vehicle"
     model = ModelParams.from_table(_table(model_table, where), where)
     comp = _table(data.get("companion", {}), "companion")
+    known = (
+        "mode",
+        "lqr",
+        "fdd",
+        "replan",
+        "stop_omega_radps",
+        "replan_hold_s",
+        "ftc_delay_s",
+        "bumpless",
+    )
     for key in comp:
-        if key not in ("mode", "lqr"):
-            raise ConfigError(f"[companion] unknown field '{key}' (known: lqr, mode)")
+        if key not in known:
+            raise ConfigError(
+                f"[companion] unknown field '{key}' (known: {', '.join(sorted(known))})"
+            )
+    fdd = _table(comp.get("fdd", {}), "companion.fdd")
+    ukf_fields = set(UkfConfig.__dataclass_fields__)
+    diag_fields = set(DiagnosisConfig.__dataclass_fields__)
+    for key in fdd:
+        if key not in ukf_fields | diag_fields:
+            names = ", ".join(sorted(ukf_fields | diag_fields))
+            raise ConfigError(f"[companion.fdd] unknown field '{key}' (known: {names})")
+    try:
+        strategy = Strategy(comp.get("replan", "auto"))
+    except ValueError:
+        names = ", ".join(m.value for m in Strategy)
+        raise ConfigError(
+            f"[companion] replan must be one of {names}, got {comp['replan']!r}"
+        ) from None
+    omega = _number(comp, "stop_omega_radps", "[companion] stop_omega_radps", 1.0)
+    hold = _number(comp, "replan_hold_s", "[companion] replan_hold_s", 2.0)
+    delay = _number(comp, "ftc_delay_s", "[companion] ftc_delay_s", 0.0)
+    bumpless = comp.get("bumpless", True)
+    if not isinstance(bumpless, bool):
+        raise ConfigError(f"[companion] bumpless must be true or false, got {bumpless!r}")
+    if omega <= 0 or hold < 0 or delay < 0:
+        raise ConfigError(
+            "[companion] stop_omega_radps must be > 0, replan_hold_s and ftc_delay_s >= 0"
+        )
     try:
         mode = Mode(comp.get("mode", "nominal"))
     except ValueError:
@@ -108,7 +152,28 @@ def parse(data: dict[str, Any]) -> CompanionScenario:
         mission=_mission(_table(data.get("mission", {}), "mission")),
         mode=mode,
         lqr=LqrWeights.from_table(_table(comp.get("lqr", {}), "companion.lqr")),
+        ukf=_positive_fields(UkfConfig, {k: v for k, v in fdd.items() if k in ukf_fields}),
+        diagnosis=_positive_fields(
+            DiagnosisConfig, {k: v for k, v in fdd.items() if k in diag_fields}
+        ),
+        replan=ReplanConfig(strategy, omega, hold),
+        ftc_delay_s=delay,
+        bumpless=bumpless,
     )
+
+
+def _positive_fields(cls: Any, values: dict[str, Any]) -> Any:
+    """A config dataclass from a table of positive numbers (integers where the default is)."""
+    out = {}
+    for key, v in values.items():
+        default = cls.__dataclass_fields__[key].default
+        kind = int if isinstance(default, int) else float
+        if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v) or v <= 0:
+            raise ConfigError(f"[companion.fdd] {key} must be a positive number, got {v!r}")
+        if kind is int and v != int(v):
+            raise ConfigError(f"[companion.fdd] {key} must be an integer, got {v!r}")
+        out[key] = kind(v)
+    return cls(**out)
 
 
 def _mission(t: dict[str, Any]) -> MissionSpec:

@@ -20,6 +20,7 @@ from companion.gcs import GroundStation
 from companion.link import Link
 from companion.mav import mavlink, new_codec, parse_datagram
 from companion.metrics import Metrics
+from companion.wire import pwm_norm_to_us
 
 RESEND_S = 0.05
 MAX_RESENDS = 200  # 10 s without an answer: the plant is gone
@@ -30,11 +31,6 @@ GCS_POLL_STEPS = 10
 
 class LinkError(RuntimeError):
     """The plant stopped answering; the message says for how long and where."""
-
-
-def pwm_norm_to_us(pwm_norm: np.ndarray, pwm_max: float) -> list[int]:
-    """SPEC 2.2's mapping inverted: ``us = 1000 + 1000 u / u_max``, rounded."""
-    return [round(1000 + 1000 * min(max(float(u), 0.0), pwm_max) / pwm_max) for u in pwm_norm]
 
 
 @dataclass
@@ -81,6 +77,7 @@ class Session:
                 self._event(e.text)
             if self.gcs is not None and t_ms % self.gcs_period_ms == 0:
                 self.gcs.reference(t_ms, out.x_ref)
+                self.gcs.estimates(t_ms, out.estimate.w_hat)
             if self.on_step is not None:
                 self.on_step(out, x)
             frame = self.codec.servo_output_raw_encode(
@@ -101,12 +98,10 @@ class Session:
         summary.update(
             {
                 "mode": self.core.scenario.mode.value,
-                "detected_at_s": None,
-                "diagnosed_motor": None,
-                "loss_estimate": None,
-                "replanned": False,
+                **self._diagnosis_fields(),
+                "replanned": self.core.replanned,
                 "t_f_s": plan.certificate.t_f_s if plan else None,
-                "t_frep_s": None,
+                "t_frep_s": self.core.t_frep_s,
                 "wall_time_s": time.monotonic() - wall0,
                 "resends": self.counters.resends,
                 "bad_frames": self.counters.bad_frames + self.assembler.rejected,
@@ -114,6 +109,15 @@ class Session:
             }
         )
         return summary
+
+    def _diagnosis_fields(self) -> dict[str, Any]:
+        d = self.core.diagnoser.diagnosis
+        return {
+            "detected_at_s": self.core.diagnoser.t_detect_s,
+            "diagnosed_at_s": d.t_diagnose_s if d else None,
+            "diagnosed_motor": d.motors[0] if d else None,
+            "loss_estimate": d.losses[0] if d else None,
+        }
 
     def _housekeeping(self, step: int, t_s: float) -> None:
         now = time.monotonic()

@@ -1,0 +1,88 @@
+"""The FDD's model: (36)-(37) with the motor lag, as the measurement map d = G(x, w) of (52).
+
+The loss of effectiveness w_i is the parameter. The lag is linear, so for a constant w
+the thrust is ``(1 - w_i)`` times the lag of the *commanded* PWM, which the companion
+computes itself (:class:`MotorLag`). One control period ahead of the measured state
+``x_k``, the model predicts the velocities and body rates the sensors will report at
+``k+1``; those six numbers are the observation.
+"""
+
+from __future__ import annotations
+
+from math import cos, exp, sin
+
+import numpy as np
+
+from companion.model import ModelParams
+
+N_OBS = 6  # vx, vy, vz, theta', phi', psi' at k+1
+I_VEL = (1, 3, 5)
+I_RATE = (7, 9, 11)
+
+
+class MotorLag:
+    """Nominal (fault-free) thrust of each motor: a first-order lag of ``K u`` (SPEC 2.1)."""
+
+    def __init__(self, p: ModelParams) -> None:
+        self.p = p
+        self.thrust_n = np.full(4, p.mass_kg * p.gravity_mps2 / 4.0)  # starts at hover
+
+    def advance(self, pwm_norm: np.ndarray, dt_s: float) -> np.ndarray:
+        """Hold ``pwm_norm`` for ``dt_s``; returns the mean thrust over the period and advances."""
+        target = self.p.thrust_gain_n * np.asarray(pwm_norm, dtype=float)
+        wdt = self.p.motor_bandwidth_radps * dt_s
+        a = exp(-wdt)
+        mean = target + (self.thrust_n - target) * (1.0 - a) / wdt
+        self.thrust_n = target + (self.thrust_n - target) * a
+        return mean
+
+
+def predict_outputs(
+    w: np.ndarray, x: np.ndarray, thrust_nom_n: np.ndarray, p: ModelParams, dt_s: float
+) -> np.ndarray:
+    """G(x, w) for every row of ``w`` at once: shapes (n, 4) -> (n, 6).
+
+    Euler step of (36)-(37) from the measured state ``x`` (12, paper order) with motor
+    thrusts ``(1 - w) * thrust_nom_n``.
+    """
+    F = (1.0 - np.atleast_2d(w)) * thrust_nom_n
+    uz = F.sum(axis=1)
+    L, Kp = p.arm_length_m, p.yaw_gain_m
+    th, ph, ps = x[6], x[8], x[10]
+    cph, sph, cth, sth, cps, sps = cos(ph), sin(ph), cos(th), sin(th), cos(ps), sin(ps)
+    m = p.mass_kg
+    out = np.empty((F.shape[0], N_OBS))
+    out[:, 0] = x[1] + dt_s * uz * (cph * sth * cps + sph * sps) / m
+    out[:, 1] = x[3] + dt_s * uz * (cph * sth * sps - sph * cps) / m
+    out[:, 2] = x[5] + dt_s * (uz * cph * cth / m - p.gravity_mps2)
+    out[:, 3] = x[7] + dt_s * L * (F[:, 0] - F[:, 1]) / p.inertia_pitch_kgm2
+    out[:, 4] = x[9] + dt_s * L * (F[:, 2] - F[:, 3]) / p.inertia_roll_kgm2
+    out[:, 5] = x[11] + dt_s * Kp * (F[:, 0] + F[:, 1] - F[:, 2] - F[:, 3]) / p.inertia_yaw_kgm2
+    return out
+
+
+def predict_outputs_one(
+    w: np.ndarray, x: np.ndarray, thrust_nom_n: np.ndarray, p: ModelParams, dt_s: float
+) -> np.ndarray:
+    """The same map for one parameter vector, written plainly: the reference for tests."""
+    F = [(1.0 - w[i]) * thrust_nom_n[i] for i in range(4)]
+    uz = sum(F)
+    th, ph, ps = x[6], x[8], x[10]
+    acc = (
+        uz * (cos(ph) * sin(th) * cos(ps) + sin(ph) * sin(ps)) / p.mass_kg,
+        uz * (cos(ph) * sin(th) * sin(ps) - sin(ph) * cos(ps)) / p.mass_kg,
+        uz * cos(ph) * cos(th) / p.mass_kg - p.gravity_mps2,
+    )
+    ang = (
+        p.arm_length_m * (F[0] - F[1]) / p.inertia_pitch_kgm2,
+        p.arm_length_m * (F[2] - F[3]) / p.inertia_roll_kgm2,
+        p.yaw_gain_m * (F[0] + F[1] - F[2] - F[3]) / p.inertia_yaw_kgm2,
+    )
+    vel = [x[i] + dt_s * a for i, a in zip(I_VEL, acc, strict=True)]
+    rates = [x[i] + dt_s * a for i, a in zip(I_RATE, ang, strict=True)]
+    return np.array(vel + rates)
+
+
+def observation(x: np.ndarray) -> np.ndarray:
+    """What the sensors report of the predicted quantities: velocities and body rates."""
+    return x[[*I_VEL, *I_RATE]]

@@ -1,0 +1,168 @@
+"""The UKF that estimates w_1..w_4 as slowly varying parameters (52), with health checks.
+
+:class:`VectorizedUKF` is filterpy's ``UnscentedKalmanFilter`` with the transforms
+applied to all sigma points in one numpy call (fx and hx take arrays of shape
+(n_sigma, ...)); the update arithmetic is filterpy's own. A test runs it against the
+plain filterpy filter, one Python call per sigma point, for identical estimates.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from filterpy.kalman import MerweScaledSigmaPoints, UnscentedKalmanFilter
+from filterpy.kalman.unscented_transform import unscented_transform
+
+from companion.fdd.model import N_OBS, MotorLag, observation, predict_outputs
+from companion.model import ModelParams
+
+N_PARAMS = 4
+JITTER = 1e-12
+
+
+class VectorizedUKF(UnscentedKalmanFilter):
+    """filterpy's UKF, with ``fx(sigmas, dt)`` and ``hx(sigmas)`` evaluated on all sigma points."""
+
+    x: np.ndarray
+    P: np.ndarray
+
+    def compute_process_sigmas(
+        self, dt: float, fx: Callable[..., Any] | None = None, **fx_args: Any
+    ) -> None:
+        fx = self.fx if fx is None else fx
+        sigmas = self.points_fn.sigma_points(self.x, self.P)
+        self.sigmas_f = np.asarray(fx(sigmas, dt, **fx_args), dtype=float)
+
+    def update(
+        self,
+        z: np.ndarray,
+        R: np.ndarray | None = None,
+        UT: Any = None,
+        hx: Callable[..., Any] | None = None,
+        **hx_args: Any,
+    ) -> None:
+        hx = self.hx if hx is None else hx
+        R = self.R if R is None else R
+        self.sigmas_h = np.atleast_2d(hx(self.sigmas_f, **hx_args))
+        zp, self.S = unscented_transform(
+            self.sigmas_h, self.Wm, self.Wc, R, self.z_mean, self.residual_z
+        )
+        self.SI = self.inv(self.S)
+        dx = self.sigmas_f - self.x
+        dz = self.sigmas_h - zp
+        Pxz = (self.Wc[:, None] * dx).T @ dz
+        self.K = Pxz @ self.SI
+        self.y = z - zp
+        self.x = self.x + self.K @ self.y
+        self.P = self.P - self.K @ self.S @ self.K.T
+        self.z = np.array(z, copy=True)
+        self.x_post = self.x.copy()
+        self.P_post = self.P.copy()
+        self._log_likelihood = None
+        self._likelihood = None
+        self._mahalanobis = None
+
+
+@dataclass(frozen=True)
+class UkfConfig:
+    """Tuning of the estimator; the defaults follow docs/FDD.md's measurements."""
+
+    q_w_per_step: float = 5e-3  # random-walk std of each w per 5 ms step
+    p0_w: float = 0.05  # initial std of each w
+    r_velocity_mps: float = 0.0075  # ~sqrt(2) x the velocity noise: x_k enters G too
+    r_rate_radps: float = 0.0075
+    alpha: float = 0.5
+    beta: float = 2.0
+    kappa: float = 0.0
+
+
+def _random_walk(sigmas: np.ndarray, dt: float) -> np.ndarray:
+    return sigmas  # (52): w' = 0 + v
+
+
+@dataclass(frozen=True)
+class Estimate:
+    w_hat: np.ndarray  # (4,)
+    w_std: np.ndarray  # (4,) square roots of P's diagonal
+    nis: float  # normalised innovation squared of the last update
+    reset: str | None  # why the filter was reset this step, if it was
+
+
+class FaultEstimator:
+    """Runs the UKF once per control period from the measured state and the sent PWM."""
+
+    def __init__(self, p: ModelParams, cfg: UkfConfig, vectorized: bool = True) -> None:
+        self.p = p
+        self.cfg = cfg
+        self.dt = p.control_period_s
+        self.vectorized = vectorized
+        self.lag = MotorLag(p)
+        self.ukf = self._new_filter()
+        self._prev_x: np.ndarray | None = None
+        self._thrust_mean: np.ndarray | None = None
+        self.resets = 0
+
+    def _new_filter(self) -> UnscentedKalmanFilter:
+        points = MerweScaledSigmaPoints(N_PARAMS, self.cfg.alpha, self.cfg.beta, self.cfg.kappa)
+        if self.vectorized:
+            ukf: UnscentedKalmanFilter = VectorizedUKF(
+                N_PARAMS, N_OBS, self.dt, self._hx_all, _random_walk, points
+            )
+        else:
+            ukf = UnscentedKalmanFilter(
+                N_PARAMS, N_OBS, self.dt, self._hx_one, _random_walk, points
+            )
+        ukf.x = np.zeros(N_PARAMS)
+        ukf.P = np.eye(N_PARAMS) * self.cfg.p0_w**2
+        ukf.Q = np.eye(N_PARAMS) * self.cfg.q_w_per_step**2
+        r = [self.cfg.r_velocity_mps] * 3 + [self.cfg.r_rate_radps] * 3
+        ukf.R = np.diag(np.square(r))
+        return ukf
+
+    def _hx_all(self, w: np.ndarray, x: np.ndarray, thrust: np.ndarray) -> np.ndarray:
+        return predict_outputs(w, x, thrust, self.p, self.dt)
+
+    def _hx_one(self, w: np.ndarray, x: np.ndarray, thrust: np.ndarray) -> np.ndarray:
+        from companion.fdd.model import predict_outputs_one
+
+        return predict_outputs_one(w, x, thrust, self.p, self.dt)
+
+    def commanded(self, pwm_sent: np.ndarray) -> None:
+        """The PWM actually sent this period (after compensation and saturation)."""
+        self._thrust_mean = self.lag.advance(pwm_sent, self.dt)
+
+    def step(self, x: np.ndarray) -> Estimate:
+        """Predict and update with the state measured now; the model ran from the last one."""
+        reset = None
+        if self._prev_x is not None and self._thrust_mean is not None:
+            try:
+                self.ukf.predict()
+                self.ukf.update(observation(x), x=self._prev_x, thrust=self._thrust_mean)
+                self._condition()
+            except (np.linalg.LinAlgError, FloatingPointError, ValueError) as exc:
+                reset = f"{type(exc).__name__}: {exc}"[:120]
+            if reset is None and not (
+                np.all(np.isfinite(self.ukf.x)) and np.all(np.isfinite(self.ukf.P))
+            ):
+                reset = "non-finite estimate"
+            if reset is not None:
+                self.resets += 1
+                self.ukf = self._new_filter()
+        self._prev_x = np.array(x, copy=True)
+        y = getattr(self.ukf, "y", None)
+        S = getattr(self.ukf, "SI", None)
+        nis = float(y @ S @ y) if y is not None and S is not None and reset is None else 0.0
+        return Estimate(
+            self.ukf.x.copy(), np.sqrt(np.clip(np.diag(self.ukf.P), 0.0, None)), nis, reset
+        )
+
+    def _condition(self) -> None:
+        """Keep w in its physical range [0, 1] (projection of the mean) and P symmetric
+        positive definite (symmetrise; a failed Cholesky is a health event)."""
+        self.ukf.x = np.clip(self.ukf.x, 0.0, 1.0)
+        P = 0.5 * (self.ukf.P + self.ukf.P.T)
+        np.linalg.cholesky(P + JITTER * np.eye(N_PARAMS))  # raises LinAlgError if not SPD
+        self.ukf.P = P

@@ -1,0 +1,22 @@
+"""The companion's side of SPEC 2.2's PWM mapping: microseconds on the wire, 1 us resolution."""
+
+from __future__ import annotations
+
+import numpy as np
+
+PWM_MIN_US = 1000
+PWM_SPAN_US = 1000
+
+
+def pwm_norm_to_us(pwm_norm: np.ndarray, pwm_max: float) -> list[int]:
+    """``us = 1000 + 1000 u / u_max``, clamped to [1000, 2000] and rounded."""
+    return [
+        round(PWM_MIN_US + PWM_SPAN_US * min(max(float(u), 0.0), pwm_max) / pwm_max)
+        for u in pwm_norm
+    ]
+
+
+def quantize(pwm_norm: np.ndarray, pwm_max: float) -> np.ndarray:
+    """The normalised PWM the plant will actually apply after the microsecond rounding."""
+    us = np.asarray(pwm_norm_to_us(pwm_norm, pwm_max), dtype=float)
+    return pwm_max * (us - PWM_MIN_US) / PWM_SPAN_US
