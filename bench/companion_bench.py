@@ -18,6 +18,7 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
+from _inprocess import state_vector
 from _stats import summary
 
 from companion import scenario as cs
@@ -30,16 +31,10 @@ ROOT = Path(__file__).resolve().parents[1]
 PAPER = ROOT / "scenarios" / "paper-fig8.toml"
 
 
-def state_vector(meas) -> np.ndarray:
-    (x, y, z), (vx, vy, vz) = meas.pos_xyz_m, meas.vel_xyz_mps
-    (th, ph, ps), (dth, dph, dps) = meas.euler_rad, meas.rates_radps
-    return np.array([x, vx, y, vy, z, vz, th, dth, ph, dph, ps, dps])
-
-
-def core_step(mode: str) -> list[float]:
-    """Time CompanionCore.step over the whole paper flight, the plant integrated in-process."""
-    plant_sc = ss.load(PAPER)
-    sc = dataclasses.replace(cs.load(PAPER), mode=cs.Mode(mode))
+def core_step(mode: str, scenario: Path = PAPER) -> list[float]:
+    """Time CompanionCore.step over a whole flight, the plant integrated in-process."""
+    plant_sc = ss.load(scenario)
+    sc = dataclasses.replace(cs.load(scenario), mode=cs.Mode(mode))
     plant = Plant(plant_sc, np.random.default_rng(1))
     core = CompanionCore(sc)
     samples = []
@@ -107,7 +102,9 @@ def end_to_end(mode: str, pinned: bool, repeats: int = 3) -> list[float]:
 
 if __name__ == "__main__":
     for mode in sys.argv[1:] or ["nominal"]:
-        print(f"[{mode}] companion core step (40 s flight):", summary(core_step(mode)))
+        print(f"[{mode}] companion core step (paper flight, 40 s):", summary(core_step(mode)))
+        sat = core_step(mode, ROOT / "scenarios" / "saturating.toml")
+        print(f"[{mode}] companion core step (saturating, 25 s):  ", summary(sat))
         for pinned in (True, False):
             rates = end_to_end(mode, pinned)
             how = "one CPU (as qball-ftc run)" if pinned else "free to use both CPUs "

@@ -137,6 +137,9 @@ class FaultEstimator:
     def step(self, x: np.ndarray) -> Estimate:
         """Predict and update with the state measured now; the model ran from the last one."""
         reset = None
+        if not np.all(np.isfinite(x)):  # a corrupt sample: skip it, restart the one-step model
+            self._prev_x = None
+            return self._estimate(None)
         if self._prev_x is not None and self._thrust_mean is not None:
             try:
                 self.ukf.predict()
@@ -152,6 +155,9 @@ class FaultEstimator:
                 self.resets += 1
                 self.ukf = self._new_filter()
         self._prev_x = np.array(x, copy=True)
+        return self._estimate(reset)
+
+    def _estimate(self, reset: str | None) -> Estimate:
         y = getattr(self.ukf, "y", None)
         S = getattr(self.ukf, "SI", None)
         nis = float(y @ S @ y) if y is not None and S is not None and reset is None else 0.0

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import os
 import re
 import subprocess
@@ -84,6 +85,43 @@ class Client:
 
     def close(self) -> None:
         self.conn.close()
+
+
+def companion(plant_port: int, result: Path, *args: str) -> subprocess.Popen[str]:
+    """``python -m companion.companion_cli`` against a plant port, writing its result JSON."""
+    env = dict(os.environ, PYTHONUNBUFFERED="1")
+    return subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "companion.companion_cli",
+            "--plant",
+            f"udpout:127.0.0.1:{plant_port}",
+            "--result",
+            str(result),
+            *args,
+        ],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        env=env,
+        cwd=ROOT,
+    )
+
+
+def fly(
+    sitl_factory: Any,
+    tmp_path: Path,
+    scenario: Path,
+    *companion_args: str,
+    plant_args: tuple[str, ...] = (),
+) -> dict[str, Any]:
+    plant = sitl_factory("--scenario", str(scenario), *plant_args)
+    result = tmp_path / "result.json"
+    proc = companion(plant.port, result, "--scenario", str(scenario), "--quiet", *companion_args)
+    _, err = proc.communicate(timeout=300)
+    assert proc.returncode == 0, err
+    return json.loads(result.read_text())
 
 
 @pytest.fixture

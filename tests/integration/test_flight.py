@@ -3,55 +3,16 @@
 from __future__ import annotations
 
 import json
-import os
-import subprocess
-import sys
 import time
 from pathlib import Path
 from typing import Any
 
 import pytest
 
-from tests.integration.conftest import ROOT, Client
+from tests.integration.conftest import ROOT, Client, companion, fly
 from tests.integration.relay import Relay
 
 PAPER = ROOT / "scenarios" / "paper-fig8.toml"
-
-
-def companion(plant_port: int, result: Path, *args: str) -> subprocess.Popen[str]:
-    env = dict(os.environ, PYTHONUNBUFFERED="1")
-    return subprocess.Popen(
-        [
-            sys.executable,
-            "-m",
-            "companion.companion_cli",
-            "--plant",
-            f"udpout:127.0.0.1:{plant_port}",
-            "--result",
-            str(result),
-            *args,
-        ],
-        stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
-        text=True,
-        env=env,
-        cwd=ROOT,
-    )
-
-
-def fly(
-    sitl_factory: Any,
-    tmp_path: Path,
-    scenario: Path,
-    *companion_args: str,
-    plant_args: tuple[str, ...] = (),
-) -> dict[str, Any]:
-    plant = sitl_factory("--scenario", str(scenario), *plant_args)
-    result = tmp_path / "result.json"
-    proc = companion(plant.port, result, "--scenario", str(scenario), "--quiet", *companion_args)
-    _, err = proc.communicate(timeout=300)
-    assert proc.returncode == 0, err
-    return json.loads(result.read_text())
 
 
 def scenario_file(
