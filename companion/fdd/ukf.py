@@ -20,7 +20,6 @@ from companion.fdd.model import N_OBS, MotorLag, observation, predict_outputs
 from companion.model import ModelParams
 
 N_PARAMS = 4
-JITTER = 1e-12
 
 
 class VectorizedUKF(UnscentedKalmanFilter):
@@ -66,6 +65,28 @@ class VectorizedUKF(UnscentedKalmanFilter):
         self._mahalanobis = None
 
 
+class RandomWalkUKF(VectorizedUKF):
+    """The UKF of (52): ``w' = 0 + v``, so the prediction is ``x, P + Q`` exactly.
+
+    filterpy's ``predict`` would draw sigma points, pass them through the identity,
+    recombine them into the same x and P (plus Q) and draw them again: two Cholesky
+    factorisations and an unscented transform to add Q. This does the same in one
+    (the plain filter in the tests checks that the estimates agree).
+    """
+
+    def predict(
+        self,
+        dt: float | None = None,
+        UT: Any = None,
+        fx: Callable[..., Any] | None = None,
+        **fx_args: Any,
+    ) -> None:
+        self.P = self.P + self.Q
+        self.sigmas_f = self.points_fn.sigma_points(self.x, self.P)
+        self.x_prior = self.x.copy()
+        self.P_prior = self.P.copy()
+
+
 @dataclass(frozen=True)
 class UkfConfig:
     """Tuning of the estimator; the defaults follow docs/FDD.md's measurements."""
@@ -108,7 +129,7 @@ class FaultEstimator:
     def _new_filter(self) -> UnscentedKalmanFilter:
         points = MerweScaledSigmaPoints(N_PARAMS, self.cfg.alpha, self.cfg.beta, self.cfg.kappa)
         if self.vectorized:
-            ukf: UnscentedKalmanFilter = VectorizedUKF(
+            ukf: UnscentedKalmanFilter = RandomWalkUKF(
                 N_PARAMS, N_OBS, self.dt, self._hx_all, _random_walk, points
             )
         else:
@@ -166,9 +187,10 @@ class FaultEstimator:
         )
 
     def _condition(self) -> None:
-        """Keep w in its physical range [0, 1] (projection of the mean) and P symmetric
-        positive definite (symmetrise; a failed Cholesky is a health event)."""
+        """Keep w in its physical range [0, 1] (projection of the mean) and P symmetric.
+
+        Positive definiteness is checked by the Cholesky factorisation that draws the next
+        sigma points: a failure there raises ``LinAlgError``, which resets the filter.
+        """
         self.ukf.x = np.clip(self.ukf.x, 0.0, 1.0)
-        P = 0.5 * (self.ukf.P + self.ukf.P.T)
-        np.linalg.cholesky(P + JITTER * np.eye(N_PARAMS))  # raises LinAlgError if not SPD
-        self.ukf.P = P
+        self.ukf.P = 0.5 * (self.ukf.P + self.ukf.P.T)

@@ -2,12 +2,13 @@
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 from typing import Any
 
 import pytest
 
-from tests.integration.conftest import ROOT, fly
+from tests.integration.conftest import ROOT, companion, fly
 from tests.integration.relay import Relay
 
 PAPER = ROOT / "scenarios" / "paper-fig8.toml"
@@ -90,8 +91,6 @@ def test_decisions_and_commands_do_not_depend_on_ground_truth(
     for truth in ((), ("--no-truth",)):
         plant = sitl_factory("--scenario", str(SATURATING), *truth)
         relay = Relay(plant.port)
-        from tests.integration.conftest import companion
-
         result = tmp_path / f"truth{len(truth)}.json"
         proc = companion(
             relay.port,
@@ -107,8 +106,6 @@ def test_decisions_and_commands_do_not_depend_on_ground_truth(
         _, err = proc.communicate(timeout=300)
         assert proc.returncode == 0, err
         relay.close()
-        import json
-
         runs.append((relay.commands, json.loads(result.read_text())))
     (with_truth, r1), (without, r2) = runs
     assert len(with_truth) == 2000 and with_truth == without
