@@ -17,12 +17,15 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")  # 2 BLAS threads on 2 cores:
 
 import numpy as np
 
+from companion import __version__
 from companion import scenario as scenario_mod
 from companion.cli import Parser, join_negative_values
 from companion.core import CompanionCore, StepOutput
 from companion.errors import ConfigError
 from companion.gcs import GroundStation
 from companion.link import UdpServerLink, open_link, parse_url
+from companion.recorder import Recorder
+from companion.recording import RecordingLink
 from companion.session import LinkError, Session
 
 PROGRESS_PERIOD_S = 1.0
@@ -59,6 +62,7 @@ def build_parser() -> Parser:
     )
     p.add_argument("--duration-s", type=float, metavar="S", help="overrides duration_s")
     p.add_argument("--result", metavar="FILE", help="write this flight's summary record (JSON)")
+    p.add_argument("--record", metavar="FILE.mcap", help="record every frame and decision to MCAP")
     p.add_argument("--quiet", action="store_true", help="no progress lines")
     return p
 
@@ -86,9 +90,26 @@ def main(argv: list[str] | None = None) -> int:
     if isinstance(gcs_link, UdpServerLink):
         host, port = gcs_link.address
         print(f"qball-companion: ground station on udpin:{host}:{port}", flush=True)
-    session = Session(
-        core, plant, GroundStation(gcs_link) if gcs_link else None, lockstep=not args.realtime
-    )
+    recorder = None
+    if args.record:
+        try:
+            text = Path(args.scenario).read_text() if args.scenario else ""
+            recorder = Recorder(
+                args.record,
+                text,
+                {
+                    "mode": sc.mode.value,
+                    "qball-ftc": __version__,
+                    "clock": "realtime" if args.realtime else "lockstep",
+                },
+            )
+        except ConfigError as exc:
+            print(f"qball-companion: error: {exc}", file=sys.stderr)
+            return 2
+    session = Session(core, plant, None, lockstep=not args.realtime, recorder=recorder)
+    if gcs_link is not None:
+        link = gcs_link if recorder is None else RecordingLink(gcs_link, recorder, session.log_ns)
+        session.gcs = GroundStation(link)
     _install_stop(session)
     if not args.quiet:
         session.on_step = _progress(sc.duration_s)
@@ -105,6 +126,8 @@ def main(argv: list[str] | None = None) -> int:
         plant.close()
         if gcs_link is not None:
             gcs_link.close()
+        if recorder is not None:
+            recorder.close(_json_safe(session.last_summary) if session.last_summary else None)
     if args.result:
         Path(args.result).write_text(json.dumps(_json_safe(summary), indent=2) + "\n")
     if not args.quiet:

@@ -20,6 +20,8 @@ from companion.gcs import GroundStation
 from companion.link import Link
 from companion.mav import mavlink, new_codec, parse_datagram
 from companion.metrics import Metrics
+from companion.recorder import Recorder
+from companion.recording import record_step
 from companion.wire import pwm_norm_to_us
 
 RESEND_S = 0.05
@@ -49,6 +51,7 @@ class Session:
     gcs_period_ms: int = 20  # reference and forwarded state at 50 Hz of simulation time
     on_step: Callable[[StepOutput, np.ndarray], None] | None = None
     on_event_text: Callable[[str], None] | None = None
+    recorder: Recorder | None = None
     counters: LinkCounters = field(default_factory=LinkCounters)
     stop_requested: bool = False
 
@@ -60,7 +63,9 @@ class Session:
         sc = self.core.scenario
         self.metrics = Metrics(sc.mission.start_at_s, sc.model.control_period_s)
         self._last_heartbeat = -HEARTBEAT_S
-        self._latest: tuple[int, np.ndarray] | None = None
+        self._t_ms = 0
+        self.frames = {"plant_rx": 0, "plant_tx": 0}
+        self.last_summary: dict[str, Any] | None = None
 
     # ---- the loop ----------------------------------------------------------------------
 
@@ -71,7 +76,10 @@ class Session:
         step = 0
         while t_ms / 1000.0 < duration_s and not self.stop_requested:
             t_s = t_ms / 1000.0
+            self._t_ms = t_ms
             out = self.core.step(t_s, x)
+            if self.recorder is not None:
+                record_step(self.recorder, self.log_ns(), t_ms * 1_000_000, out, x)
             self.metrics.add(out, x, self.core.mission.goal_xyz)
             for e in out.events:
                 self._event(e.text)
@@ -89,8 +97,10 @@ class Session:
                 0,
                 0,
             ).pack(self.codec)
-            self.plant.send(frame)
+            self._send_plant(frame)
             self._housekeeping(step, t_s)
+            if self.recorder is not None:
+                self.recorder.end_step()
             step += 1
             t_ms, x = self._await_state(t_ms + 5 if self.lockstep else None, frame)
         summary = self.metrics.summary(t_ms / 1000.0)
@@ -98,6 +108,8 @@ class Session:
         summary.update(
             {
                 "mode": self.core.scenario.mode.value,
+                "frames_from_plant": self.frames["plant_rx"],
+                "frames_to_plant": self.frames["plant_tx"],
                 **self._diagnosis_fields(),
                 "replanned": self.core.replanned,
                 "t_f_s": plan.certificate.t_f_s if plan else None,
@@ -106,8 +118,10 @@ class Session:
                 "resends": self.counters.resends,
                 "bad_frames": self.counters.bad_frames + self.assembler.rejected,
                 "interrupted": self.stop_requested,
+                "recorder_dropped": self.recorder.dropped if self.recorder else 0,
             }
         )
+        self.last_summary = summary
         return summary
 
     def _diagnosis_fields(self) -> dict[str, Any]:
@@ -121,9 +135,16 @@ class Session:
 
     def _housekeeping(self, step: int, t_s: float) -> None:
         now = time.monotonic()
-        if now - self._last_heartbeat >= HEARTBEAT_S:
+        # Lockstep: a heartbeat every simulated second, so a run's frames do not depend on
+        # its speed; real time: every wall second.
+        due = (
+            step % round(HEARTBEAT_S / self.core.params.control_period_s) == 0
+            if (self.lockstep)
+            else now - self._last_heartbeat >= HEARTBEAT_S
+        )
+        if due:
             self._last_heartbeat = now
-            self.plant.send(self._heartbeat())
+            self._send_plant(self._heartbeat())
             if self.gcs is not None:
                 self.gcs.heartbeat()
         if self.gcs is not None and step % GCS_POLL_STEPS == 0:
@@ -131,14 +152,27 @@ class Session:
                 if isinstance(goal, str):
                     self._event(f"goal refused: {goal}")
                 else:
-                    self.core.set_goal(t_s, goal)
+                    event = self.core.set_goal(t_s, goal)
+                    if self.recorder is not None:
+                        self.recorder.json(
+                            "decision",
+                            {
+                                "t_s": t_s,
+                                "kind": "goal_request",
+                                "text": event.text,
+                                "certificate": None,
+                                "goal_ned_m": list(goal),
+                            },
+                            self.log_ns(),
+                            self._t_ms * 1_000_000,
+                        )
 
     # ---- plant link ----------------------------------------------------------------------
 
     def _handshake(self) -> tuple[int, np.ndarray]:
         deadline = time.monotonic() + HANDSHAKE_S
         while time.monotonic() < deadline:
-            self.plant.send(self._heartbeat())
+            self._send_plant(self._heartbeat())
             got = self._receive(0.25, None)
             if got is not None:
                 return got
@@ -155,7 +189,7 @@ class Session:
                 raise KeyboardInterrupt
             if self.lockstep:
                 self.counters.resends += 1
-                self.plant.send(frame)
+                self._send_plant(frame)
         raise LinkError(f"the plant stopped answering ({MAX_RESENDS * RESEND_S:.0f} s)")
 
     def _receive(self, timeout_s: float, expected_ms: int | None) -> tuple[int, np.ndarray] | None:
@@ -177,6 +211,18 @@ class Session:
 
     def _handle(self, m: Any) -> tuple[int, np.ndarray] | None:
         kind = m.get_type()
+        self.frames["plant_rx"] += 1
+        if self.recorder is not None:
+            self.recorder.raw(
+                "plant_rx", m.get_msgbuf(), self.log_ns(), _publish_ns(m, self.log_ns())
+            )
+            if kind == "NAMED_VALUE_FLOAT" and m.name.startswith("W_TRUE") and m.name[6:].isdigit():
+                self.recorder.json(
+                    "truth_fault",
+                    {"t_s": m.time_boot_ms / 1000.0, "motor": int(m.name[6:]), "w": m.value},
+                    self.log_ns(),
+                    m.time_boot_ms * 1_000_000,
+                )
         if kind == "BAD_DATA" or kind.startswith("UNKNOWN_"):
             self.counters.bad_frames += 1
             return None
@@ -195,6 +241,17 @@ class Session:
             self.gcs.forward(m)
         return got
 
+    def _send_plant(self, frame: bytes) -> None:
+        self.plant.send(frame)
+        self.frames["plant_tx"] += 1
+        if self.recorder is not None:
+            self.recorder.raw("plant_tx", frame, self.log_ns(), self._t_ms * 1_000_000)
+
+    def log_ns(self) -> int:
+        """Receipt/sending time: simulation time in lockstep (a run's log does not depend
+        on its speed), the wall clock in real time."""
+        return self._t_ms * 1_000_000 if self.lockstep else time.time_ns()
+
     def _heartbeat(self) -> bytes:
         return self.codec.heartbeat_encode(
             mavlink.MAV_TYPE_ONBOARD_CONTROLLER,
@@ -209,3 +266,12 @@ class Session:
             self.gcs.text(text)
         if self.on_event_text is not None:
             self.on_event_text(text)
+
+
+def _publish_ns(m: Any, default: int) -> int:
+    """The message's own time stamp, where it has one."""
+    if hasattr(m, "time_usec"):
+        return int(m.time_usec) * 1000
+    if hasattr(m, "time_boot_ms"):
+        return int(m.time_boot_ms) * 1_000_000
+    return default

@@ -75,6 +75,7 @@ class PlantEndpoint:
         self._last_cmd_wall_s: float | None = None
         self.link_lost = False
         self._last_heartbeat_wall_s = -math.inf
+        self._last_step_wall_s = -math.inf
         self._last_report_wall_s: float | None = None
         self._reported_total = 0
         self._last_truth_loss: tuple[float, ...] | None = None
@@ -164,6 +165,7 @@ class PlantEndpoint:
             self.counters.duplicate_cmd += 1
             return [(self._answer, addr)]
         self._last_cmd_time = msg.time_usec
+        self._last_step_wall_s = now_s
         self.command = command
         return self._broadcast(self._advance())
 
@@ -230,7 +232,10 @@ class PlantEndpoint:
         if self.mode is TimeMode.REALTIME:
             out.extend(self._check_link(now_s))
             out.extend(self._broadcast(self._advance()))
-        if now_s - self._last_heartbeat_wall_s >= HEARTBEAT_PERIOD_S:
+        # In lockstep the answers carry a heartbeat every simulated second; the wall-clock
+        # one is only for an idle plant, so a run's frames do not depend on its speed.
+        idle = self.mode is TimeMode.REALTIME or now_s - self._last_step_wall_s >= HEARTBEAT_PERIOD_S
+        if idle and now_s - self._last_heartbeat_wall_s >= HEARTBEAT_PERIOD_S:
             self._last_heartbeat_wall_s = now_s
             out.extend(self._broadcast(telemetry.heartbeat_frame(self.codec)))
         if self._last_report_wall_s is None:

@@ -1,0 +1,196 @@
+"""Every frame and every decision to one MCAP file per run (SPEC 5, 7.4), off the control loop.
+
+The control loop only appends compact records to a batch and, once per period, writes
+the pickled batch to a non-blocking pipe; a *separate process* (no GIL shared with the
+loop) turns the records into JSON views, adds them to the ``mcap`` writer (64 KiB LZ4
+chunks) and flushes a chunk at least every half second, so a ``kill -9`` of both loses
+at most that. A batch the pipe cannot take is dropped and counted, never waited for.
+Raw MAVLink frames are stored byte for byte from ``get_msgbuf()``; the decoded views
+carry JSON schemas, the vehicle and the reference also as ``foxglove.PoseInFrame``.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import fcntl
+import json
+import multiprocessing
+import os
+import pickle
+import signal
+import struct
+import time
+from importlib import metadata as importlib_metadata
+from pathlib import Path
+from typing import Any
+
+from companion.errors import ConfigError
+from companion.views import CHANNELS, build_views
+
+FLUSH_PERIOD_S = 0.5
+PIPE_BYTES = 1 << 20  # Linux lets an unprivileged process ask for up to 1 MiB
+BACKLOG_LIMIT = 4 << 20  # unsent bytes kept before new batches are dropped
+_LEN = struct.Struct("<I")
+
+
+class Recorder:
+    """The loop's side: :meth:`raw`, :meth:`json`, :meth:`step` queue; :meth:`end_step` sends."""
+
+    def __init__(self, path: str | Path, scenario_text: str, info: dict[str, str]) -> None:
+        self.path = Path(path)
+        try:
+            self.path.open("wb").close()
+        except OSError as exc:
+            raise ConfigError(f"--record {path}: cannot open ({exc.strerror})") from None
+        read_fd, self._fd = os.pipe()
+        with contextlib.suppress(OSError, AttributeError):
+            fcntl.fcntl(self._fd, fcntl.F_SETPIPE_SZ, PIPE_BYTES)
+        os.set_blocking(self._fd, False)
+        # fork: the child inherits the pipe and needs nothing but json and mcap.
+        ctx = multiprocessing.get_context("fork")
+        self._proc = ctx.Process(
+            target=_writer_main,
+            name="mcap-writer",
+            daemon=False,
+            args=(str(self.path), read_fd, self._fd, scenario_text, {**info, **versions()}),
+        )
+        self._proc.start()
+        os.close(read_fd)
+        self._batch: list[tuple[Any, ...]] = []
+        self._backlog = bytearray()
+        self.counts: dict[str, int] = {}
+        self.dropped = 0
+
+    def raw(self, key: str, frame: bytes, log_ns: int, publish_ns: int) -> None:
+        self._batch.append((key, log_ns, publish_ns, bytes(frame)))
+
+    def json(self, key: str, obj: dict[str, Any], log_ns: int, publish_ns: int) -> None:
+        self._batch.append((key, log_ns, publish_ns, obj))
+
+    def step(self, log_ns: int, publish_ns: int, values: list[float]) -> None:
+        """One period's numbers; the writer process builds the decoded views from them."""
+        self._batch.append(("step", log_ns, publish_ns, values))
+
+    def end_step(self) -> None:
+        """Send this period's batch without ever blocking (a full pipe drops it)."""
+        if not self._batch:
+            return
+        batch, self._batch = self._batch, []
+        if len(self._backlog) > BACKLOG_LIMIT:
+            self.dropped += len(batch)
+            return
+        for rec in batch:
+            self.counts[rec[0]] = self.counts.get(rec[0], 0) + 1
+        data = pickle.dumps(batch, protocol=pickle.HIGHEST_PROTOCOL)
+        self._backlog += _LEN.pack(len(data)) + data
+        self._drain()
+
+    def _drain(self) -> None:
+        try:
+            n = os.write(self._fd, self._backlog)
+        except BlockingIOError:
+            return
+        del self._backlog[:n]
+
+    def close(self, summary: dict[str, Any] | None = None) -> None:
+        """Send what is left, then the summary; the writer finishes the index and exits."""
+        self.end_step()
+        os.set_blocking(self._fd, True)
+        tail = {"summary": summary, "dropped_records": self.dropped, "counts": self.counts}
+        data = pickle.dumps([("close", 0, 0, tail)])
+        os.write(self._fd, bytes(self._backlog) + _LEN.pack(len(data)) + data)
+        os.close(self._fd)
+        self._proc.join(timeout=60)
+
+
+def versions() -> dict[str, str]:
+    out = {}
+    for name in ("qball-ftc", "pymavlink", "numpy", "scipy", "filterpy", "control", "mcap"):
+        try:
+            out[name] = importlib_metadata.version(name)
+        except importlib_metadata.PackageNotFoundError:
+            out[name] = "unknown"
+    return out
+
+
+def _writer_main(
+    path: str, fd: int, write_fd: int, scenario_text: str, info: dict[str, str]
+) -> None:
+    """The writer process: pipe in, MCAP out."""
+    from mcap.writer import CompressionType, Writer
+
+    os.close(write_fd)  # else the pipe never reports the loop's end
+    _leave_the_loops_cpu()
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C stops the loop; this drains, ends
+    signal.signal(signal.SIGTERM, signal.SIG_IGN)
+
+    with open(path, "wb") as f, os.fdopen(fd, "rb", buffering=0) as pipe:
+        w = Writer(f, chunk_size=64 * 1024, compression=CompressionType.LZ4)
+        w.start(profile="", library=f"qball-ftc {info.get('qball-ftc', '')}")
+        ids = {}
+        for key, (topic, encoding, schema, meta) in CHANNELS.items():
+            sid = (
+                w.register_schema(schema["title"], "jsonschema", json.dumps(schema).encode())
+                if (schema)
+                else 0
+            )
+            ids[key] = w.register_channel(topic, encoding, sid, meta)
+        w.add_metadata("scenario", {"toml": scenario_text})
+        w.add_metadata("versions", info)
+        seq: dict[str, int] = {}
+        last_flush = time.monotonic()
+        tail: dict[str, Any] | None = None
+        while tail is None:
+            head = _read_exact(pipe, _LEN.size)
+            if head is None:
+                break  # the loop's process is gone: keep what arrived, index it
+            body = _read_exact(pipe, _LEN.unpack(head)[0])
+            if body is None:
+                break
+            for key, log_ns, pub_ns, payload in pickle.loads(body):
+                if key == "close":
+                    tail = payload
+                    continue
+                records = (
+                    build_views(log_ns, pub_ns, payload) if key == "step" else [(key, payload)]
+                )
+                for k, p in records:
+                    data = (
+                        p if isinstance(p, bytes) else json.dumps(p, separators=(",", ":")).encode()
+                    )
+                    seq[k] = seq.get(k, 0) + 1
+                    w.add_message(ids[k], log_ns, data, pub_ns, seq[k])
+            if time.monotonic() - last_flush >= FLUSH_PERIOD_S:
+                w.flush()
+                last_flush = time.monotonic()
+        if tail is not None:
+            if tail["summary"] is not None:
+                w.add_metadata("summary", {"json": json.dumps(tail["summary"])})
+            w.add_metadata(
+                "recorder",
+                {
+                    "dropped_records": str(tail["dropped_records"]),
+                    **{f"count.{k}": str(v) for k, v in tail["counts"].items()},
+                },
+            )
+        w.finish()
+
+
+def _read_exact(pipe: Any, n: int) -> bytes | None:
+    buf = bytearray()
+    while len(buf) < n:
+        chunk = pipe.read(n - len(buf))
+        if not chunk:
+            return None
+        buf += chunk
+    return bytes(buf)
+
+
+def _leave_the_loops_cpu() -> None:
+    """Work beside the control loop, not between its turns: ``qball-ftc run`` pins the
+    plant and the companion to one CPU, and the forked writer inherits that pinning."""
+    mine = os.sched_getaffinity(0)
+    others = set(range(os.cpu_count() or 1)) - mine
+    if len(mine) == 1 and others:
+        with contextlib.suppress(OSError):
+            os.sched_setaffinity(0, others)
