@@ -7,7 +7,7 @@ import re
 import sys
 from typing import NoReturn
 
-from companion import plan_command, run_command
+from companion import log_commands, plan_command, run_command
 from companion.errors import ConfigError, InfeasibleError
 
 
@@ -27,6 +27,7 @@ def build_parser() -> argparse.ArgumentParser:
     sub = p.add_subparsers(dest="command", required=True, parser_class=Parser)
     plan_command.add_parser(sub)
     run_command.add_parsers(sub)
+    log_commands.add_parsers(sub)
     return p
 
 

@@ -29,6 +29,7 @@ from companion.recording import RecordingLink
 from companion.session import LinkError, Session
 
 PROGRESS_PERIOD_S = 1.0
+WALL_CLOCK_FIELDS = ("wall_time_s", "resends", "step_latency_median_us", "step_latency_p99_us")
 
 
 def build_parser() -> Parser:
@@ -127,7 +128,7 @@ def main(argv: list[str] | None = None) -> int:
         if gcs_link is not None:
             gcs_link.close()
         if recorder is not None:
-            recorder.close(_json_safe(session.last_summary) if session.last_summary else None)
+            recorder.close(_loggable(session.last_summary) if session.last_summary else None)
     if args.result:
         Path(args.result).write_text(json.dumps(_json_safe(summary), indent=2) + "\n")
     if not args.quiet:
@@ -137,6 +138,12 @@ def main(argv: list[str] | None = None) -> int:
             flush=True,
         )
     return 130 if summary["interrupted"] else 0
+
+
+def _loggable(record: dict[str, Any]) -> dict[str, Any]:
+    """The summary as the log keeps it: without what depends on the wall clock, so that two
+    lockstep runs write identical files."""
+    return {k: v for k, v in _json_safe(record).items() if k not in WALL_CLOCK_FIELDS}
 
 
 def _json_safe(record: dict[str, Any]) -> dict[str, Any]:

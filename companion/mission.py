@@ -63,11 +63,15 @@ class Mission:
         if self.pending and t_s >= self.spec.start_at_s:
             self.pending = False
             start = self.active(t_s).reference.derivs(t_s)[0]
-            plan = plan_rest_to_rest(
-                self.params, start, self.goal_xyz, self.limits(), self.spec.start_at_s
-            )
-            self.plan = plan
-            events.append(self.adopt(plan, t_s, "mission"))
+            try:
+                plan = plan_rest_to_rest(
+                    self.params, start, self.goal_xyz, self.limits(), self.spec.start_at_s
+                )
+            except InfeasibleError as exc:  # e.g. a diagnosed loss the bounds cannot carry
+                events.append(Event(t_s, EventKind.GOAL_REFUSED, f"move refused, holding: {exc}"))
+            else:
+                self.plan = plan
+                events.append(self.adopt(plan, t_s, "mission"))
         return self.active(t_s).reference.derivs(t_s), events
 
     def replace_from(self, t_s: float, segments: tuple[Segment, ...]) -> None:

@@ -19,7 +19,6 @@ import os
 import pickle
 import signal
 import struct
-import time
 from importlib import metadata as importlib_metadata
 from pathlib import Path
 from typing import Any
@@ -27,7 +26,7 @@ from typing import Any
 from companion.errors import ConfigError
 from companion.views import CHANNELS, build_views
 
-FLUSH_PERIOD_S = 0.5
+FLUSH_PERIOD_NS = 500_000_000
 PIPE_BYTES = 1 << 20  # Linux lets an unprivileged process ask for up to 1 MiB
 BACKLOG_LIMIT = 4 << 20  # unsent bytes kept before new batches are dropped
 _LEN = struct.Struct("<I")
@@ -138,7 +137,7 @@ def _writer_main(
         w.add_metadata("scenario", {"toml": scenario_text})
         w.add_metadata("versions", info)
         seq: dict[str, int] = {}
-        last_flush = time.monotonic()
+        last_flush_ns: int | None = None
         tail: dict[str, Any] | None = None
         while tail is None:
             head = _read_exact(pipe, _LEN.size)
@@ -160,9 +159,13 @@ def _writer_main(
                     )
                     seq[k] = seq.get(k, 0) + 1
                     w.add_message(ids[k], log_ns, data, pub_ns, seq[k])
-            if time.monotonic() - last_flush >= FLUSH_PERIOD_S:
-                w.flush()
-                last_flush = time.monotonic()
+                # Flush on log time: the wall clock in real time, simulation time in
+                # lockstep (faster than the wall, and the same chunks in every run).
+                if last_flush_ns is None:
+                    last_flush_ns = log_ns
+                elif log_ns - last_flush_ns >= FLUSH_PERIOD_NS:
+                    w.flush()
+                    last_flush_ns = log_ns
         if tail is not None:
             if tail["summary"] is not None:
                 w.add_metadata("summary", {"json": json.dumps(tail["summary"])})

@@ -22,6 +22,7 @@ from typing import Any
 
 from companion import scenario as scenario_mod
 from companion.errors import ConfigError
+from companion.report import report
 
 SCENARIOS = Path(__file__).resolve().parents[1] / "scenarios"
 DEMO_SCENARIOS = ("paper-fig8", "saturating")
@@ -126,6 +127,8 @@ def _fly_one(scenario: Path, out: Path, mode: str, realtime: bool, quiet: bool) 
                 mode,
                 "--result",
                 str(result_file),
+                "--record",
+                str(out / f"{mode}.mcap"),
                 *clock,
             ],
             stdout=subprocess.PIPE,
@@ -152,6 +155,7 @@ def _fly_one(scenario: Path, out: Path, mode: str, realtime: bool, quiet: bool) 
         return {"ok": False, "error": f"companion exited with {rc}"}
     record = json.loads(result_file.read_text())
     record["ok"] = True
+    report(out / f"{mode}.mcap", out)
     return record
 
 

@@ -66,6 +66,7 @@ class Session:
         self._t_ms = 0
         self.frames = {"plant_rx": 0, "plant_tx": 0}
         self.last_summary: dict[str, Any] | None = None
+        self._latency_ns: list[int] = []  # state in hand -> command sent, per period
 
     # ---- the loop ----------------------------------------------------------------------
 
@@ -77,6 +78,7 @@ class Session:
         while t_ms / 1000.0 < duration_s and not self.stop_requested:
             t_s = t_ms / 1000.0
             self._t_ms = t_ms
+            t_in = time.perf_counter_ns()
             out = self.core.step(t_s, x)
             if self.recorder is not None:
                 record_step(self.recorder, self.log_ns(), t_ms * 1_000_000, out, x)
@@ -97,10 +99,13 @@ class Session:
                 0,
                 0,
             ).pack(self.codec)
-            self._send_plant(frame)
+            # Heartbeat first: the plant's answer to it then always comes before this
+            # period's state, so a lockstep log has the same order in every run.
             self._housekeeping(step, t_s)
+            self._send_plant(frame)
             if self.recorder is not None:
                 self.recorder.end_step()
+            self._latency_ns.append(time.perf_counter_ns() - t_in)
             step += 1
             t_ms, x = self._await_state(t_ms + 5 if self.lockstep else None, frame)
         summary = self.metrics.summary(t_ms / 1000.0)
@@ -119,6 +124,7 @@ class Session:
                 "bad_frames": self.counters.bad_frames + self.assembler.rejected,
                 "interrupted": self.stop_requested,
                 "recorder_dropped": self.recorder.dropped if self.recorder else 0,
+                **_latency_fields(self._latency_ns),
             }
         )
         self.last_summary = summary
@@ -275,3 +281,14 @@ def _publish_ns(m: Any, default: int) -> int:
     if hasattr(m, "time_boot_ms"):
         return int(m.time_boot_ms) * 1_000_000
     return default
+
+
+def _latency_fields(samples_ns: list[int]) -> dict[str, float | None]:
+    """Median and p99 of the companion's own time per period (no waiting included)."""
+    if not samples_ns:
+        return {"step_latency_median_us": None, "step_latency_p99_us": None}
+    a = np.sort(np.asarray(samples_ns)) / 1000.0
+    return {
+        "step_latency_median_us": float(np.median(a)),
+        "step_latency_p99_us": float(a[min(len(a) - 1, int(0.99 * len(a)))]),
+    }

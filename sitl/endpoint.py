@@ -141,6 +141,9 @@ class PlantEndpoint:
             out.append((telemetry.heartbeat_frame(self.codec), addr))
         if self.mode is TimeMode.LOCKSTEP:
             out.append((self._answer, addr))  # a new client learns the current state
+            # A lockstep client is driving: no wall-clock heartbeat of its own from now on,
+            # so the frames of a run do not depend on how fast it went.
+            self._last_step_wall_s = self._last_heartbeat_wall_s = now_s
         return out
 
     def _on_servo(self, msg: Any, addr: Address, now_s: float) -> Outgoing:

@@ -1,0 +1,148 @@
+"""Replay: re-run the companion core on a log's plant frames, or re-stream them.
+
+``rerun`` feeds the recorded telemetry to a fresh :class:`CompanionCore` built from the
+scenario stored in the log, exactly as the live session did (every new state once, in
+order, the ground station's goals at the step they were applied), and compares its
+commands and decisions with the recorded ones. Lockstep logs reproduce bit for bit.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+import tomllib
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from companion import scenario as scenario_mod
+from companion.core import CompanionCore
+from companion.errors import ConfigError
+from companion.link import open_link
+from companion.logs import messages, metadata
+from companion.mav import new_codec, parse_datagram
+from companion.telemetry import StateAssembler
+from companion.wire import pwm_norm_to_us
+
+MOTORS = ("servo1_raw", "servo2_raw", "servo3_raw", "servo4_raw")
+
+
+@dataclass(frozen=True)
+class Difference:
+    step: int
+    t_s: float
+    field: str
+    recorded: Any
+    replayed: Any
+
+
+@dataclass(frozen=True)
+class Comparison:
+    steps: int
+    events: int
+    differences: list[Difference]
+
+    @property
+    def identical(self) -> bool:
+        return not self.differences
+
+
+def apply_overrides(data: dict[str, Any], overrides: list[str]) -> dict[str, Any]:
+    """``table.key=value`` (TOML value syntax) on a scenario mapping, e.g. ``mission.rho=0.8``."""
+    for item in overrides:
+        path, sep, value = item.partition("=")
+        if not sep or not path:
+            raise ConfigError(f"--set {item!r}: expected TABLE.KEY=VALUE")
+        try:
+            parsed = tomllib.loads(f"v = {value}")["v"]
+        except tomllib.TOMLDecodeError:
+            parsed = value
+        node = data
+        *tables, key = path.split(".")
+        for t in tables:
+            node = node.setdefault(t, {})
+        node[key] = parsed
+    return data
+
+
+def rerun(
+    log: str | Path, overrides: list[str] | None = None, max_differences: int = 20
+) -> Comparison:
+    meta = metadata(log)
+    text = meta.get("scenario", {}).get("toml", "")
+    mode = meta.get("versions", {}).get("mode", "nominal")
+    data = apply_overrides(tomllib.loads(text), overrides or [])
+    sc = dataclasses.replace(scenario_mod.parse(data), mode=scenario_mod.Mode(mode))
+    core = CompanionCore(sc)
+    codec = new_codec()
+    assembler = StateAssembler()
+    recorded_cmds: dict[int, tuple[int, ...]] = {}
+    recorded_events: dict[float, list[str]] = {}
+    goals: dict[float, list[tuple[float, float, float]]] = {}
+    plant_frames = []
+    for m in messages(
+        log, ("/mavlink/plant_to_companion", "/mavlink/companion_to_plant", "/companion/decision")
+    ):
+        if m.topic == "/companion/decision":
+            d = m.json()
+            if d["kind"] == "goal_request":
+                goals.setdefault(d["t_s"], []).append(tuple(d["goal_ned_m"]))
+            else:
+                recorded_events.setdefault(d["t_s"], []).append(d["text"])
+        elif m.topic == "/mavlink/companion_to_plant":
+            for msg in parse_datagram(codec, m.data)[0]:
+                if msg.get_type() == "SERVO_OUTPUT_RAW":
+                    recorded_cmds.setdefault(msg.time_usec, tuple(getattr(msg, k) for k in MOTORS))
+        else:
+            plant_frames.append(m.data)
+    diffs: list[Difference] = []
+    last_ms, step, events = -1, 0, 0
+    for frame in plant_frames:
+        for msg in parse_datagram(codec, frame)[0]:
+            got = assembler.offer(msg)
+            if (
+                got is None
+                or got[0] <= last_ms
+                or (got[0] * 1000) & 0xFFFFFFFF not in recorded_cmds
+            ):
+                continue
+            last_ms, x = got
+            t_s = last_ms / 1000.0
+            out = core.step(t_s, x)
+            cmd = tuple(pwm_norm_to_us(out.pwm_norm, sc.model.pwm_max_norm))
+            want = recorded_cmds[(last_ms * 1000) & 0xFFFFFFFF]
+            for i, (a, b) in enumerate(zip(want, cmd, strict=True)):
+                if a != b and len(diffs) < max_differences:
+                    diffs.append(Difference(step, t_s, f"servo{i + 1}_raw", a, b))
+            texts = [e.text for e in out.events]
+            events += len(texts)
+            if texts != recorded_events.get(t_s, []) and len(diffs) < max_differences:
+                diffs.append(Difference(step, t_s, "events", recorded_events.get(t_s, []), texts))
+            for goal in goals.get(t_s, []):
+                core.set_goal(t_s, goal)
+            step += 1
+    missing = len(recorded_cmds) - step
+    if missing > 0 and len(diffs) < max_differences:
+        diffs.append(Difference(step, last_ms / 1000.0, "steps", len(recorded_cmds), step))
+    return Comparison(step, events, diffs)
+
+
+def restream(log: str | Path, url: str, speed: float) -> int:
+    """Send the recorded plant telemetry to a ground station with the recorded timing."""
+    if not speed > 0:
+        raise ConfigError(f"--speed must be > 0, got {speed}")
+    link = open_link(url)
+    sent = 0
+    t0_wall, t0_log = time.monotonic(), None
+    try:
+        for m in messages(log, ("/mavlink/plant_to_companion",)):
+            t0_log = m.publish_ns if t0_log is None else t0_log
+            due = t0_wall + (m.publish_ns - t0_log) / 1e9 / speed
+            delay = due - time.monotonic()
+            if delay > 0:
+                time.sleep(delay)
+            link.send(m.data)
+            sent += 1
+    finally:
+        link.close()
+    return sent

@@ -1,0 +1,145 @@
+"""``qball-ftc report``: the paper's Figs. 4-8 from a log alone, as PNG, and its summary."""
+
+from __future__ import annotations
+
+import json
+import math
+import tomllib
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from companion.logs import messages, metadata
+
+PANELS = ("Height", "Pitch", "Position north", "Motor PWM", "Loss of effectiveness")
+MARKS = {
+    "fault_detected": ("detected", "tab:orange"),
+    "fault_diagnosed": ("diagnosed", "tab:red"),
+    "replan": ("re-plan", "tab:purple"),
+    "plan": ("plan", "tab:gray"),
+}
+
+
+def _series(log: Path) -> dict[str, Any]:
+    state: list[list[float]] = []
+    ref: list[list[float]] = []
+    ctrl: list[list[float]] = []
+    fdd: list[list[float]] = []
+    truth: dict[int, list[tuple[float, float]]] = {}
+    decisions: list[dict[str, Any]] = []
+    for m in messages(
+        log,
+        (
+            "/vehicle/state",
+            "/companion/reference",
+            "/companion/control",
+            "/companion/fdd",
+            "/truth/fault",
+            "/companion/decision",
+        ),
+    ):
+        d = m.json()
+        if m.topic == "/vehicle/state":
+            state.append([d["t_s"], *d["pos_ned_m"], d["rpy_rad"][1]])
+        elif m.topic == "/companion/reference":
+            ref.append([d["t_s"], *d["pos_ned_m"], d["pitch_rad"]])
+        elif m.topic == "/companion/control":
+            ctrl.append([d["t_s"], *d["pwm_cmd"]])
+        elif m.topic == "/companion/fdd":
+            fdd.append([d["t_s"], *d["w_hat"]])
+        elif m.topic == "/truth/fault":
+            truth.setdefault(d["motor"], []).append((d["t_s"], d["w"]))
+        else:
+            decisions.append(d)
+    return {
+        "state": np.array(state),
+        "ref": np.array(ref),
+        "ctrl": np.array(ctrl),
+        "fdd": np.array(fdd),
+        "truth": truth,
+        "decisions": decisions,
+    }
+
+
+def report(log: str | Path, out_dir: str | Path) -> dict[str, Any]:
+    """Draw the figure and write the summary; returns what was written and the panels."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    log, out = Path(log), Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    meta = metadata(log)
+    scenario = tomllib.loads(meta.get("scenario", {}).get("toml", "") or "")
+    mission = scenario.get("mission", {})
+    theta_max = float(mission.get("theta_max_deg", 15.0)) * float(mission.get("rho", 1.0))
+    mode = meta.get("versions", {}).get("mode", "?")
+    s = _series(log)
+    st, rf, ct, fd = s["state"], s["ref"], s["ctrl"], s["fdd"]
+    fig, axes = plt.subplots(5, 1, figsize=(9, 13), sharex=True)
+    ax = axes[0]
+    ax.plot(st[:, 0], -st[:, 3], label="height")
+    ax.plot(rf[:, 0], -rf[:, 3], "--", label="reference")
+    ax.set_ylabel("m")
+    ax = axes[1]
+    ax.plot(st[:, 0], np.degrees(st[:, 4]), label="pitch")
+    ax.plot(rf[:, 0], np.degrees(rf[:, 4]), "--", label="reference")
+    for sign in (1, -1):
+        ax.axhline(sign * theta_max, color="k", lw=0.8, ls=":", label="bound" if sign > 0 else None)
+    ax.set_ylabel("deg (MAVLink pitch)")
+    ax = axes[2]
+    ax.plot(st[:, 0], st[:, 1], label="north")
+    ax.plot(rf[:, 0], rf[:, 1], "--", label="reference")
+    ax.set_ylabel("m")
+    ax = axes[3]
+    for i in range(4):
+        ax.plot(ct[:, 0], ct[:, 1 + i], lw=0.9, label=f"motor {i + 1}")
+    ax.axhline(0.05, color="k", lw=0.8, ls=":", label="saturation")
+    ax.set_ylabel("normalised PWM")
+    ax = axes[4]
+    for i in range(4):
+        (line,) = ax.plot(fd[:, 0], fd[:, 1 + i], lw=0.9, label=f"ŵ{i + 1}")
+        if i + 1 in s["truth"]:
+            tw = np.array(s["truth"][i + 1])
+            ax.step(
+                tw[:, 0],
+                tw[:, 1],
+                where="post",
+                color=line.get_color(),
+                ls="--",
+                lw=0.8,
+                label=f"w{i + 1} true",
+            )
+    ax.set_ylabel("w")
+    ax.set_xlabel("simulation time [s]")
+    onsets = [t for series in s["truth"].values() for t, w in series if w > 1e-6][:1]
+    for ax, title in zip(axes, PANELS, strict=True):
+        ax.set_title(title, loc="left", fontsize=10)
+        for t in onsets:
+            ax.axvline(t, color="tab:red", ls="--", lw=0.8)
+        for d in s["decisions"]:
+            if d["kind"] in MARKS and d["kind"] != "plan":
+                ax.axvline(d["t_s"], color=MARKS[d["kind"]][1], ls=":", lw=1.0)
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=7, loc="best", ncol=3)
+    fig.suptitle(
+        f"{scenario.get('name', log.stem)} - {mode}   (red dashed: fault; orange: "
+        "detected; red dotted: diagnosed; purple: re-plan)",
+        fontsize=10,
+    )
+    fig.tight_layout()
+    png = out / f"{log.stem}.png"
+    fig.savefig(png, dpi=90)
+    plt.close(fig)
+    summary = json.loads(meta.get("summary", {}).get("json", "null") or "null")
+    summary_path = out / f"{log.stem}.summary.json"
+    summary_path.write_text(json.dumps(summary, indent=2) + "\n")
+    return {
+        "png": str(png),
+        "summary": str(summary_path),
+        "panels": list(PANELS),
+        "steps": len(st),
+        "finite": bool(np.all(np.isfinite(st)) and math.isfinite(1.0)),
+    }

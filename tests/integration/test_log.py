@@ -1,0 +1,153 @@
+"""The log (issue 6): MCAP read back, crash recovery, replay, tlog export, report."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+import pytest
+from mcap.reader import make_reader
+
+from companion.logs import recover
+from tests.integration.conftest import ROOT, companion
+
+os.environ["MAVLINK20"] = "1"
+from pymavlink import mavutil  # noqa: E402
+from pymavlink.dialects.v20 import common as mavlink  # noqa: E402
+
+SATURATING = ROOT / "scenarios" / "saturating.toml"
+
+
+def recorded_flight(sitl_factory: Any, tmp_path: Path, name: str = "run", *args: str) -> tuple[Path, dict[str, Any]]:
+    plant = sitl_factory("--scenario", str(SATURATING))
+    log, result = tmp_path / f"{name}.mcap", tmp_path / f"{name}.json"
+    proc = companion(plant.port, result, "--scenario", str(SATURATING), "--quiet", "--mode",
+                     "ftc+replan", "--duration-s", "8", "--record", str(log), *args)
+    _, err = proc.communicate(timeout=300)
+    assert proc.returncode == 0, err
+    return log, json.loads(result.read_text())
+
+
+def qball_ftc(*args: str) -> subprocess.CompletedProcess[str]:
+    return subprocess.run([sys.executable, "-m", "companion.cli", *args], capture_output=True,
+                          text=True, timeout=300, cwd=ROOT)
+
+
+def test_the_log_holds_every_frame_and_decision(sitl_factory: Any, tmp_path: Path) -> None:
+    log, r = recorded_flight(sitl_factory, tmp_path)
+    with open(log, "rb") as f:
+        reader = make_reader(f)
+        summary = reader.get_summary()
+        assert summary is not None
+        counts = summary.statistics.channel_message_counts
+        for ch in summary.channels.values():
+            if ch.message_encoding == "mavlink":
+                assert ch.schema_id == 0 and ch.metadata["dialect"] == "common"
+            else:
+                assert ch.message_encoding == "json" and ch.schema_id in summary.schemas
+        by_topic: dict[str, int] = {}
+        for ch in summary.channels.values():
+            by_topic[ch.topic + ch.metadata.get("direction", "")] = counts.get(ch.id, 0)
+        assert by_topic["/mavlink/plant_to_companionplant_to_companion"] == r["frames_from_plant"]
+        assert by_topic["/mavlink/companion_to_plantcompanion_to_plant"] == r["frames_to_plant"]
+        for topic in ("/vehicle/state", "/vehicle/pose", "/companion/reference", "/companion/fdd",
+                      "/companion/control", "/companion/reference_pose"):
+            assert by_topic[topic] == r["steps"]
+        assert by_topic["/companion/decision"] >= 4 and by_topic["/truth/fault"] > 0
+        codec = mavlink.MAVLink(None)
+        kinds = set()
+        for _, ch, msg in reader.iter_messages(topics=["/mavlink/plant_to_companion",
+                                                       "/mavlink/companion_to_plant"]):
+            decoded = codec.parse_buffer(msg.data) or []
+            assert len(decoded) == 1 and decoded[0].get_msgbuf() == msg.data
+            kinds.add(decoded[0].get_type())
+        assert {"ATTITUDE", "LOCAL_POSITION_NED", "SERVO_OUTPUT_RAW", "HEARTBEAT"} <= kinds
+        meta = {m.name: m.metadata for m in reader.iter_metadata()}
+    assert "[mission]" in meta["scenario"]["toml"] and meta["versions"]["mode"] == "ftc+replan"
+    assert json.loads(meta["summary"]["json"])["replanned"] is True
+    assert meta["recorder"]["dropped_records"] == "0" and r["recorder_dropped"] == 0
+
+
+def test_lockstep_logs_are_bit_identical(sitl_factory: Any, tmp_path: Path) -> None:
+    a, _ = recorded_flight(sitl_factory, tmp_path, "a")
+    b, _ = recorded_flight(sitl_factory, tmp_path, "b")
+    assert a.read_bytes() == b.read_bytes()
+
+
+def test_a_killed_recorder_loses_at_most_a_second(sitl_factory: Any, tmp_path: Path) -> None:
+    plant = sitl_factory("--scenario", str(SATURATING), "--realtime")
+    log = tmp_path / "killed.mcap"
+    env = dict(os.environ, PYTHONUNBUFFERED="1")
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "companion.companion_cli", "--plant", f"udpout:127.0.0.1:{plant.port}",
+         "--scenario", str(SATURATING), "--realtime", "--quiet", "--record", str(log)],
+        env=env, cwd=ROOT, start_new_session=True)
+    time.sleep(4.0)
+    killed_ns = time.time_ns()
+    os.killpg(proc.pid, signal.SIGKILL)  # the companion and its writer process, at once
+    proc.wait()
+    with pytest.raises(Exception):  # noqa: B017 - any reader error: the file has no index
+        with open(log, "rb") as f:
+            list(make_reader(f).iter_messages())
+    fixed = tmp_path / "fixed.mcap"
+    r = qball_ftc("recover", str(log), str(fixed))
+    assert r.returncode == 0, r.stderr
+    info = recover(log, tmp_path / "again.mcap")
+    assert not info.complete and info.messages > 1000
+    assert killed_ns - info.last_log_ns < 1_000_000_000  # at most the last second lost
+    with open(fixed, "rb") as f:
+        reader = make_reader(f)
+        assert reader.get_summary() is not None
+        assert sum(1 for _ in reader.iter_messages()) == info.messages
+
+
+def test_replay_reproduces_and_reports_a_changed_parameter(sitl_factory: Any, tmp_path: Path) -> None:
+    log, _ = recorded_flight(sitl_factory, tmp_path)
+    same = qball_ftc("replay", str(log), "--rerun")
+    assert same.returncode == 0, same.stderr
+    assert same.stdout.startswith("identical: 1600 steps")
+    changed = qball_ftc("replay", str(log), "--rerun", "--set", "companion.fdd.threshold=0.2")
+    assert changed.returncode == 1
+    # Detection moves; the diagnosis (and so every command) does not: exactly that is reported.
+    assert "DIFFERENT: 2 difference(s)" in changed.stdout and "fault detected" in changed.stdout
+    slower = qball_ftc("replay", str(log), "--rerun", "--set", "mission.rho=0.85")
+    assert slower.returncode == 1
+    assert "t=   5.000 s  events" in slower.stdout and "servo1_raw" in slower.stdout
+
+
+def test_tlog_export_reads_back_with_pymavlink(sitl_factory: Any, tmp_path: Path) -> None:
+    log, r = recorded_flight(sitl_factory, tmp_path)
+    tlog = tmp_path / "run.tlog"
+    out = qball_ftc("export-tlog", str(log), str(tlog))
+    assert out.returncode == 0, out.stderr
+    expected = []
+    with open(log, "rb") as f:
+        for _, ch, msg in make_reader(f).iter_messages(log_time_order=True, topics=[
+                "/mavlink/plant_to_companion", "/mavlink/companion_to_plant", "/mavlink/gcs"]):
+            expected.append((msg.log_time // 1000, msg.data))
+    conn = mavutil.mavlink_connection(str(tlog))
+    got = []
+    while (m := conn.recv_match()) is not None:
+        got.append((round(m._timestamp * 1e6), m.get_msgbuf()))
+    assert len(got) == len(expected) == r["frames_from_plant"] + r["frames_to_plant"]
+    assert [d for _, d in got] == [d for _, d in expected]
+    assert all(abs(a - b) <= 1 for (a, _), (b, _) in zip(got, expected, strict=True))
+
+
+def test_report_draws_the_papers_panels(sitl_factory: Any, tmp_path: Path) -> None:
+    import matplotlib.image
+
+    log, _ = recorded_flight(sitl_factory, tmp_path)
+    r = qball_ftc("report", str(log), "--out", str(tmp_path / "rep"))
+    assert r.returncode == 0, r.stderr
+    info = json.loads(r.stdout)
+    assert info["panels"] == ["Height", "Pitch", "Position north", "Motor PWM", "Loss of effectiveness"]
+    img = matplotlib.image.imread(info["png"])
+    assert img.shape[0] > 1000 and img.shape[1] > 700  # five stacked panels
+    assert json.loads(Path(info["summary"]).read_text())["diagnosed_motor"] == 2
