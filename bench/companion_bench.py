@@ -6,10 +6,7 @@ Run:  OPENBLAS_NUM_THREADS=1 python bench/companion_bench.py
 from __future__ import annotations
 
 import dataclasses
-import json
-import os
 import statistics
-import subprocess
 import sys
 import tempfile
 import time
@@ -19,11 +16,11 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _inprocess import state_vector
+from _processes import flight
 from _stats import summary
 
 from companion import scenario as cs
 from companion.core import CompanionCore
-from companion.run_command import pin
 from sitl import scenario as ss
 from sitl.plant import Plant
 
@@ -49,53 +46,10 @@ def core_step(mode: str, scenario: Path = PAPER) -> list[float]:
 
 def end_to_end(mode: str, pinned: bool, repeats: int = 3) -> list[float]:
     """Simulated seconds per wall second of two processes in lockstep over loopback UDP."""
-    env = dict(os.environ, OPENBLAS_NUM_THREADS="1")
     rates = []
     with tempfile.TemporaryDirectory() as tmp:
         for k in range(repeats):
-            plant = subprocess.Popen(
-                [
-                    sys.executable,
-                    "-m",
-                    "sitl",
-                    "--listen",
-                    "udpin:127.0.0.1:0",
-                    "--scenario",
-                    str(PAPER),
-                ],
-                stdout=subprocess.PIPE,
-                stderr=subprocess.DEVNULL,
-                text=True,
-                env=env,
-            )
-            if pinned:
-                pin(plant.pid)
-            assert plant.stdout is not None
-            port = plant.stdout.readline().split("udpin:127.0.0.1:")[1].split()[0]
-            result = Path(tmp) / f"{k}.json"
-            comp = subprocess.Popen(
-                [
-                    sys.executable,
-                    "-m",
-                    "companion.companion_cli",
-                    "--plant",
-                    f"udpout:127.0.0.1:{port}",
-                    "--scenario",
-                    str(PAPER),
-                    "--mode",
-                    mode,
-                    "--quiet",
-                    "--result",
-                    str(result),
-                ],
-                env=env,
-            )
-            if pinned:
-                pin(comp.pid)
-            assert comp.wait() == 0
-            plant.terminate()
-            plant.wait()
-            r = json.loads(result.read_text())
+            r = flight(PAPER, mode, Path(tmp) / f"{k}.json", pinned)
             rates.append(r["steps"] * 0.005 / r["wall_time_s"])
     return rates
 

@@ -10,66 +10,16 @@ Run:  OPENBLAS_NUM_THREADS=1 python bench/recording_bench.py [--repeats N]
 from __future__ import annotations
 
 import argparse
-import json
-import os
 import statistics
-import subprocess
 import sys
 import tempfile
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from companion.run_command import pin
+from _processes import flight
 
 ROOT = Path(__file__).resolve().parents[1]
 SCENARIO = ROOT / "scenarios" / "saturating.toml"
-
-
-def flight(record: bool, tmp: Path, k: int) -> dict[str, float]:
-    env = dict(os.environ, OPENBLAS_NUM_THREADS="1")
-    plant = subprocess.Popen(
-        [
-            sys.executable,
-            "-m",
-            "sitl",
-            "--listen",
-            "udpin:127.0.0.1:0",
-            "--scenario",
-            str(SCENARIO),
-        ],
-        stdout=subprocess.PIPE,
-        stderr=subprocess.DEVNULL,
-        text=True,
-        env=env,
-    )
-    pin(plant.pid)
-    assert plant.stdout is not None
-    port = plant.stdout.readline().split("udpin:127.0.0.1:")[1].split()[0]
-    result = tmp / f"{k}.json"
-    extra = ["--record", str(tmp / f"{k}.mcap")] if record else []
-    comp = subprocess.Popen(
-        [
-            sys.executable,
-            "-m",
-            "companion.companion_cli",
-            "--plant",
-            f"udpout:127.0.0.1:{port}",
-            "--scenario",
-            str(SCENARIO),
-            "--mode",
-            "ftc+replan",
-            "--quiet",
-            "--result",
-            str(result),
-            *extra,
-        ],
-        env=env,
-    )
-    pin(comp.pid)
-    assert comp.wait() == 0
-    plant.terminate()
-    plant.wait()
-    return json.loads(result.read_text())
 
 
 def main() -> None:
@@ -80,7 +30,12 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as tmp:
         for k in range(args.repeats):
             for record in (False, True):
-                rows[record].append(flight(record, Path(tmp), 2 * k + record))
+                extra = ["--record", str(Path(tmp) / f"{k}.mcap")] if record else []
+                rows[record].append(
+                    flight(
+                        SCENARIO, "ftc+replan", Path(tmp) / f"{2 * k + record}.json", True, *extra
+                    )
+                )
     for record in (False, True):
         r = rows[record]
         med = statistics.median(x["step_latency_median_us"] for x in r)

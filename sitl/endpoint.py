@@ -237,7 +237,9 @@ class PlantEndpoint:
             out.extend(self._broadcast(self._advance()))
         # In lockstep the answers carry a heartbeat every simulated second; the wall-clock
         # one is only for an idle plant, so a run's frames do not depend on its speed.
-        idle = self.mode is TimeMode.REALTIME or now_s - self._last_step_wall_s >= HEARTBEAT_PERIOD_S
+        idle = (
+            self.mode is TimeMode.REALTIME or now_s - self._last_step_wall_s >= HEARTBEAT_PERIOD_S
+        )
         if idle and now_s - self._last_heartbeat_wall_s >= HEARTBEAT_PERIOD_S:
             self._last_heartbeat_wall_s = now_s
             out.extend(self._broadcast(telemetry.heartbeat_frame(self.codec)))

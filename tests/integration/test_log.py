@@ -18,25 +18,44 @@ from companion.logs import recover
 from tests.integration.conftest import ROOT, companion
 
 os.environ["MAVLINK20"] = "1"
-from pymavlink import mavutil  # noqa: E402
-from pymavlink.dialects.v20 import common as mavlink  # noqa: E402
+from pymavlink import mavutil
+from pymavlink.dialects.v20 import common as mavlink
 
 SATURATING = ROOT / "scenarios" / "saturating.toml"
 
 
-def recorded_flight(sitl_factory: Any, tmp_path: Path, name: str = "run", *args: str) -> tuple[Path, dict[str, Any]]:
+def recorded_flight(
+    sitl_factory: Any, tmp_path: Path, name: str = "run", *args: str
+) -> tuple[Path, dict[str, Any]]:
     plant = sitl_factory("--scenario", str(SATURATING))
     log, result = tmp_path / f"{name}.mcap", tmp_path / f"{name}.json"
-    proc = companion(plant.port, result, "--scenario", str(SATURATING), "--quiet", "--mode",
-                     "ftc+replan", "--duration-s", "8", "--record", str(log), *args)
+    proc = companion(
+        plant.port,
+        result,
+        "--scenario",
+        str(SATURATING),
+        "--quiet",
+        "--mode",
+        "ftc+replan",
+        "--duration-s",
+        "8",
+        "--record",
+        str(log),
+        *args,
+    )
     _, err = proc.communicate(timeout=300)
     assert proc.returncode == 0, err
     return log, json.loads(result.read_text())
 
 
 def qball_ftc(*args: str) -> subprocess.CompletedProcess[str]:
-    return subprocess.run([sys.executable, "-m", "companion.cli", *args], capture_output=True,
-                          text=True, timeout=300, cwd=ROOT)
+    return subprocess.run(
+        [sys.executable, "-m", "companion.cli", *args],
+        capture_output=True,
+        text=True,
+        timeout=300,
+        cwd=ROOT,
+    )
 
 
 def test_the_log_holds_every_frame_and_decision(sitl_factory: Any, tmp_path: Path) -> None:
@@ -56,14 +75,21 @@ def test_the_log_holds_every_frame_and_decision(sitl_factory: Any, tmp_path: Pat
             by_topic[ch.topic + ch.metadata.get("direction", "")] = counts.get(ch.id, 0)
         assert by_topic["/mavlink/plant_to_companionplant_to_companion"] == r["frames_from_plant"]
         assert by_topic["/mavlink/companion_to_plantcompanion_to_plant"] == r["frames_to_plant"]
-        for topic in ("/vehicle/state", "/vehicle/pose", "/companion/reference", "/companion/fdd",
-                      "/companion/control", "/companion/reference_pose"):
+        for topic in (
+            "/vehicle/state",
+            "/vehicle/pose",
+            "/companion/reference",
+            "/companion/fdd",
+            "/companion/control",
+            "/companion/reference_pose",
+        ):
             assert by_topic[topic] == r["steps"]
         assert by_topic["/companion/decision"] >= 4 and by_topic["/truth/fault"] > 0
         codec = mavlink.MAVLink(None)
         kinds = set()
-        for _, ch, msg in reader.iter_messages(topics=["/mavlink/plant_to_companion",
-                                                       "/mavlink/companion_to_plant"]):
+        for _, _ch, msg in reader.iter_messages(
+            topics=["/mavlink/plant_to_companion", "/mavlink/companion_to_plant"]
+        ):
             decoded = codec.parse_buffer(msg.data) or []
             assert len(decoded) == 1 and decoded[0].get_msgbuf() == msg.data
             kinds.add(decoded[0].get_type())
@@ -85,16 +111,29 @@ def test_a_killed_recorder_loses_at_most_a_second(sitl_factory: Any, tmp_path: P
     log = tmp_path / "killed.mcap"
     env = dict(os.environ, PYTHONUNBUFFERED="1")
     proc = subprocess.Popen(
-        [sys.executable, "-m", "companion.companion_cli", "--plant", f"udpout:127.0.0.1:{plant.port}",
-         "--scenario", str(SATURATING), "--realtime", "--quiet", "--record", str(log)],
-        env=env, cwd=ROOT, start_new_session=True)
+        [
+            sys.executable,
+            "-m",
+            "companion.companion_cli",
+            "--plant",
+            f"udpout:127.0.0.1:{plant.port}",
+            "--scenario",
+            str(SATURATING),
+            "--realtime",
+            "--quiet",
+            "--record",
+            str(log),
+        ],
+        env=env,
+        cwd=ROOT,
+        start_new_session=True,
+    )
     time.sleep(4.0)
     killed_ns = time.time_ns()
     os.killpg(proc.pid, signal.SIGKILL)  # the companion and its writer process, at once
     proc.wait()
-    with pytest.raises(Exception):  # noqa: B017 - any reader error: the file has no index
-        with open(log, "rb") as f:
-            list(make_reader(f).iter_messages())
+    with pytest.raises(Exception), open(log, "rb") as f:  # noqa: B017 - no index: any error
+        list(make_reader(f).iter_messages())
     fixed = tmp_path / "fixed.mcap"
     r = qball_ftc("recover", str(log), str(fixed))
     assert r.returncode == 0, r.stderr
@@ -107,7 +146,9 @@ def test_a_killed_recorder_loses_at_most_a_second(sitl_factory: Any, tmp_path: P
         assert sum(1 for _ in reader.iter_messages()) == info.messages
 
 
-def test_replay_reproduces_and_reports_a_changed_parameter(sitl_factory: Any, tmp_path: Path) -> None:
+def test_replay_reproduces_and_reports_a_changed_parameter(
+    sitl_factory: Any, tmp_path: Path
+) -> None:
     log, _ = recorded_flight(sitl_factory, tmp_path)
     same = qball_ftc("replay", str(log), "--rerun")
     assert same.returncode == 0, same.stderr
@@ -128,8 +169,10 @@ def test_tlog_export_reads_back_with_pymavlink(sitl_factory: Any, tmp_path: Path
     assert out.returncode == 0, out.stderr
     expected = []
     with open(log, "rb") as f:
-        for _, ch, msg in make_reader(f).iter_messages(log_time_order=True, topics=[
-                "/mavlink/plant_to_companion", "/mavlink/companion_to_plant", "/mavlink/gcs"]):
+        for _, _ch, msg in make_reader(f).iter_messages(
+            log_time_order=True,
+            topics=["/mavlink/plant_to_companion", "/mavlink/companion_to_plant", "/mavlink/gcs"],
+        ):
             expected.append((msg.log_time // 1000, msg.data))
     conn = mavutil.mavlink_connection(str(tlog))
     got = []
@@ -147,7 +190,54 @@ def test_report_draws_the_papers_panels(sitl_factory: Any, tmp_path: Path) -> No
     r = qball_ftc("report", str(log), "--out", str(tmp_path / "rep"))
     assert r.returncode == 0, r.stderr
     info = json.loads(r.stdout)
-    assert info["panels"] == ["Height", "Pitch", "Position north", "Motor PWM", "Loss of effectiveness"]
+    assert info["panels"] == [
+        "Height",
+        "Pitch",
+        "Position north",
+        "Motor PWM",
+        "Loss of effectiveness",
+    ]
     img = matplotlib.image.imread(info["png"])
     assert img.shape[0] > 1000 and img.shape[1] > 700  # five stacked panels
     assert json.loads(Path(info["summary"]).read_text())["diagnosed_motor"] == 2
+
+
+def test_replay_restreams_the_telemetry_to_a_ground_station(
+    sitl_factory: Any, tmp_path: Path
+) -> None:
+    import socket
+
+    log, r = recorded_flight(sitl_factory, tmp_path)
+    gcs = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    gcs.bind(("127.0.0.1", 0))
+    gcs.settimeout(5.0)
+    port = gcs.getsockname()[1]
+    proc = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "companion.cli",
+            "replay",
+            str(log),
+            "--to",
+            f"udpout:127.0.0.1:{port}",
+            "--speed",
+            "40",
+        ],
+        cwd=ROOT,
+        stdout=subprocess.PIPE,
+        text=True,
+    )
+    codec = mavlink.MAVLink(None)
+    kinds: dict[str, int] = {}
+    start = time.monotonic()
+    while sum(kinds.values()) < r["frames_from_plant"]:
+        data, _ = gcs.recvfrom(65535)
+        for m in codec.parse_buffer(data) or []:
+            kinds[m.get_type()] = kinds.get(m.get_type(), 0) + 1
+    elapsed = time.monotonic() - start
+    out, _ = proc.communicate(timeout=60)
+    gcs.close()
+    assert proc.returncode == 0 and f"re-streamed {r['frames_from_plant']} frames" in out
+    assert kinds["ATTITUDE"] == kinds["LOCAL_POSITION_NED"] >= r["steps"]
+    assert elapsed > 8.0 / 40 * 0.5  # paced by the recorded timing, not sent at once
