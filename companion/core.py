@@ -68,7 +68,7 @@ class CompanionCore:
         self.diagnoser = Diagnoser(scenario.diagnosis)
         self.gamma_hat: tuple[float, float, float, float] | None = None
         self.replanned = False
-        self.t_frep_s: float | None = None
+        self._t_frep_s: float | None = None
         self._last_t_s: float | None = None
         self._pending_events: list[Event] = []
         self._last_pwm = np.full(4, scenario.model.hover_pwm_norm)
@@ -196,7 +196,7 @@ class CompanionCore:
         mission.replace_from(t_s, dec.segments)
         mission.gamma = d.gamma
         self.replanned = True
-        self.t_frep_s = c.t_f_s
+        self._t_frep_s = c.t_f_s
         assert dec.strategy is not None and dec.arrival_s is not None
         events.append(
             Event(
@@ -208,6 +208,14 @@ class CompanionCore:
             )
         )
         return events
+
+    @property
+    def t_frep_s(self) -> float | None:
+        """Duration of the re-planned move (the paper's t_frep - t_r); a move planned under
+        (30) because the fault came before it counts, with its own t_f."""
+        if self._t_frep_s is None and self.replanned and self.mission.plan is not None:
+            return self.mission.plan.certificate.t_f_s
+        return self._t_frep_s
 
     def set_goal(self, t_s: float, goal_ned_m: tuple[float, float, float]) -> Event:
         """A goal from the ground station; the event also comes out of the next step."""

@@ -80,6 +80,7 @@ def test_replanning_avoids_the_saturation_ftc_runs_into(sitl_factory: Any, tmp_p
     assert replan["saturated_time_s"][1] == 0.0 and max(replan["peak_pwm"]) < 0.05
     assert replan["replanned"] is True and replan["goal_reached"] is True
     assert replan["t_f_s"] > 1.614  # planned under (30): slower than the nominal 1.614 s
+    assert replan["t_frep_s"] == replan["t_f_s"] and ftc["t_frep_s"] is None
     for r in results.values():  # passive and ftc are reported, whatever they are
         assert isinstance(r["goal_reached"], bool) and r["diagnosed_motor"] == 2
 
