@@ -29,6 +29,7 @@ from companion.views import CHANNELS, build_views
 FLUSH_PERIOD_NS = 500_000_000
 PIPE_BYTES = 1 << 20  # Linux lets an unprivileged process ask for up to 1 MiB
 BACKLOG_LIMIT = 4 << 20  # unsent bytes kept before new batches are dropped
+BATCH_PERIODS = 10  # 50 ms of control periods per write
 _LEN = struct.Struct("<I")
 
 
@@ -56,6 +57,7 @@ class Recorder:
         self._proc.start()
         os.close(read_fd)
         self._batch: list[tuple[Any, ...]] = []
+        self._periods = 0
         self._backlog = bytearray()
         self.counts: dict[str, int] = {}
         self.dropped = 0
@@ -70,10 +72,13 @@ class Recorder:
         """One period's numbers; the writer process builds the decoded views from them."""
         self._batch.append(("step", log_ns, publish_ns, values))
 
-    def end_step(self) -> None:
-        """Send this period's batch without ever blocking (a full pipe drops it)."""
-        if not self._batch:
+    def end_step(self, force: bool = False) -> None:
+        """End a period; every :data:`BATCH_PERIODS` periods send the batch, never blocking
+        (a full pipe drops it). Fewer, larger writes wake the writer process less often."""
+        self._periods += 1
+        if not self._batch or (self._periods < BATCH_PERIODS and not force):
             return
+        self._periods = 0
         batch, self._batch = self._batch, []
         if len(self._backlog) > BACKLOG_LIMIT:
             self.dropped += len(batch)
@@ -93,7 +98,7 @@ class Recorder:
 
     def close(self, summary: dict[str, Any] | None = None) -> None:
         """Send what is left, then the summary; the writer finishes the index and exits."""
-        self.end_step()
+        self.end_step(force=True)
         os.set_blocking(self._fd, True)
         tail = {"summary": summary, "dropped_records": self.dropped, "counts": self.counts}
         data = pickle.dumps([("close", 0, 0, tail)])
