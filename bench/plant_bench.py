@@ -68,7 +68,7 @@ def endpoint_side_by_side(truth: bool) -> None:
     print(f"minimal client: encode + decode (truth {label}):", summary(client_us))
 
 
-def lockstep_rate(steps: int = 20000) -> None:
+def lockstep_rate(steps: int = 20000, pinned: bool = False) -> None:
     """Two processes over loopback: steps per wall second with a plain-socket client."""
     env = dict(os.environ, OPENBLAS_NUM_THREADS="1")
     proc = subprocess.Popen(
@@ -80,6 +80,10 @@ def lockstep_rate(steps: int = 20000) -> None:
     )
     assert proc.stdout is not None
     port = int(proc.stdout.readline().split("udpin:127.0.0.1:")[1].split()[0])
+    if pinned:  # plant and this client on one CPU, as qball-ftc run places its processes
+        cpu = {sorted(os.sched_getaffinity(0))[-1]}
+        os.sched_setaffinity(proc.pid, cpu)
+        os.sched_setaffinity(0, cpu)
     sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     sock.settimeout(1.0)
     codec = new_codec(1, 191)
@@ -93,14 +97,20 @@ def lockstep_rate(steps: int = 20000) -> None:
             ),
             ("127.0.0.1", port),
         )
-        data, _ = sock.recvfrom(65535)
-        parse_datagram(codec, data)
+        expected_ms = 5 * (k + 1)
+        while not any(  # this step's state, not an earlier heartbeat or answer
+            m.get_type() == "ATTITUDE" and m.time_boot_ms == expected_ms
+            for m in parse_datagram(codec, sock.recvfrom(65535)[0])[0]
+        ):
+            pass
         rtt.append((time.perf_counter_ns() - t0) / 1000.0)
     wall = time.perf_counter() - t_start
     proc.terminate()
     proc.wait()
+    if pinned:
+        os.sched_setaffinity(0, set(range(os.cpu_count() or 1)))
     print(
-        f"lockstep, 2 processes: {steps / wall:8.0f} steps/s = "
+        f"lockstep, 2 processes, {'one CPU' if pinned else 'free   '}: {steps / wall:6.0f} steps/s = "
         f"{steps * 0.005 / wall:5.1f} x real time"
     )
     print("  round trip per step:                     ", summary(rtt[500:]))
@@ -110,4 +120,5 @@ if __name__ == "__main__":
     physics()
     endpoint_side_by_side(truth=True)
     endpoint_side_by_side(truth=False)
-    lockstep_rate()
+    lockstep_rate(pinned=True)
+    lockstep_rate(pinned=False)
