@@ -109,8 +109,9 @@ def lockstep_rate(steps: int = 20000, pinned: bool = False) -> None:
     proc.wait()
     if pinned:
         os.sched_setaffinity(0, set(range(os.cpu_count() or 1)))
+    where = "one CPU" if pinned else "free   "
     print(
-        f"lockstep, 2 processes, {'one CPU' if pinned else 'free   '}: {steps / wall:6.0f} steps/s = "
+        f"lockstep, 2 processes, {where}: {steps / wall:6.0f} steps/s = "
         f"{steps * 0.005 / wall:5.1f} x real time"
     )
     print("  round trip per step:                     ", summary(rtt[500:]))
