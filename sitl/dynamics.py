@@ -118,11 +118,13 @@ def rk4_step(
     )
 
 
-def apply_ground(s: PlantState) -> tuple[PlantState, bool]:
+def apply_ground(s: PlantState, before: PlantState) -> tuple[PlantState, bool]:
     """Keep the vehicle on or above the ground plane z = 0; returns (state, on_ground).
 
-    Touching the ground stops the vehicle's translation and rotation (a landing skid
-    model, enough for a fall after a failsafe motor cut).
+    Touching the ground stops the vehicle's translation and rotation: a resting vehicle
+    keeps the horizontal position it had (``before``, the state at the start of the step)
+    instead of sliding under its own tilted thrust. A skid model, enough for a fall after
+    a failsafe motor cut or a crash.
     """
     if s.z_m > 0.0 or (s.z_m == 0.0 and s.vz_mps > 0.0):
         return s, False
@@ -130,6 +132,8 @@ def apply_ground(s: PlantState) -> tuple[PlantState, bool]:
         return s._replace(z_m=0.0), False
     return (
         s._replace(
+            x_m=before.x_m if before.z_m <= 0.0 else s.x_m,
+            y_m=before.y_m if before.z_m <= 0.0 else s.y_m,
             z_m=0.0,
             vx_mps=0.0,
             vy_mps=0.0,

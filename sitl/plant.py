@@ -55,7 +55,7 @@ class Plant:
         s = dynamics.rk4_step(
             self.state, pwm_norm, self.gamma(), self.params, self.params.control_period_s
         )
-        self.state, self.on_ground = dynamics.apply_ground(s)
+        self.state, self.on_ground = dynamics.apply_ground(s, self.state)
         self.t_us += self.step_us
 
     def measure(self) -> Measurement:

@@ -104,8 +104,16 @@ def test_ground_stops_a_fall() -> None:
     s = dynamics.hover_state(P, 0.0, 0.0, 0.01)
     for _ in range(200):
         s, on_ground = dynamics.apply_ground(
-            dynamics.rk4_step(s, (0.0,) * 4, (1.0,) * 4, P, P.control_period_s)
+            dynamics.rk4_step(s, (0.0,) * 4, (1.0,) * 4, P, P.control_period_s), s
         )
     assert on_ground
     assert s.z_m == 0.0
     assert s.vz_mps == 0.0
+    # Tilted on the ground with the motors running below lift-off: it does not slide.
+    s = s._replace(theta_rad=0.4)
+    x0 = s.x_m
+    for _ in range(400):
+        s, on_ground = dynamics.apply_ground(
+            dynamics.rk4_step(s, (0.02,) * 4, (1.0,) * 4, P, P.control_period_s), s
+        )
+    assert on_ground and s.x_m == x0
