@@ -39,7 +39,6 @@ class LinkError(RuntimeError):
 class LinkCounters:
     resends: int = 0
     bad_frames: int = 0
-    rejected_state: int = 0
 
 
 @dataclass
