@@ -49,11 +49,13 @@ def add_parsers(sub: Any) -> None:
     run.set_defaults(run=_run)
     demo = sub.add_parser(
         "demo",
-        help="run the shipped paper scenario in every mode",
-        description="qball-ftc run on scenarios/paper-fig8.toml in every mode.",
+        help="the two shipped scenarios in all four modes",
+        description="qball-ftc run in all four modes on scenarios/paper-fig8.toml (the paper's "
+        "numbers) and scenarios/saturating.toml (a faster move whose pre-fault reference would "
+        "saturate the damaged motor); logs, plots and summaries in DIR/<scenario>/.",
     )
-    demo.add_argument("--out", default="out/demo", metavar="DIR")
-    demo.add_argument("--quiet", action="store_true")
+    demo.add_argument("--out", default="out/demo", metavar="DIR", help="default %(default)s")
+    demo.add_argument("--quiet", action="store_true", help="no progress lines")
     demo.set_defaults(run=_demo)
 
 

@@ -109,6 +109,8 @@ def test_goal_from_a_ground_station_is_flown(sitl_factory: Any, tmp_path: Path) 
     assert accepted is not None and accepted.text.startswith("goal accepted"), accepted
     target = gcs.recv("POSITION_TARGET_LOCAL_NED", 10.0)
     assert target is not None
+    w_hat = {gcs.recv("NAMED_VALUE_FLOAT", 10.0).name for _ in range(8)}
+    assert {"W_HAT1", "W_HAT2", "W_HAT3", "W_HAT4"} <= w_hat  # the FDD's estimates
     _, err = proc.communicate(timeout=120)
     assert proc.returncode == 0, err
     r = json.loads(result.read_text())
