@@ -1,9 +1,9 @@
 """The UKF that estimates w_1..w_4 as slowly varying parameters (52), with health checks.
 
-:class:`VectorizedUKF` is filterpy's ``UnscentedKalmanFilter`` with the transforms
-applied to all sigma points in one numpy call (fx and hx take arrays of shape
-(n_sigma, ...)); the update arithmetic is filterpy's own. A test runs it against the
-plain filterpy filter, one Python call per sigma point, for identical estimates.
+:class:`RandomWalkUKF` is filterpy's ``UnscentedKalmanFilter`` with the measurement
+model applied to all sigma points in one numpy call and the random-walk prediction done
+directly; a test runs it against the plain filterpy filter, one Python call per sigma
+point, for identical estimates.
 """
 
 from __future__ import annotations
@@ -22,18 +22,30 @@ from companion.model import ModelParams
 N_PARAMS = 4
 
 
-class VectorizedUKF(UnscentedKalmanFilter):
-    """filterpy's UKF, with ``fx(sigmas, dt)`` and ``hx(sigmas)`` evaluated on all sigma points."""
+class RandomWalkUKF(UnscentedKalmanFilter):
+    """filterpy's UKF for the random walk of (52), ``w' = 0 + v``, with hx on all sigma points.
+
+    The prediction is ``x, P + Q`` exactly: filterpy's ``predict`` would draw sigma
+    points, pass them through the identity, recombine them into the same x and P (plus Q)
+    and draw them again, two Cholesky factorisations and an unscented transform to add Q.
+    ``update`` evaluates ``hx`` on all sigma points in one numpy call; the arithmetic is
+    filterpy's. The plain filter in the tests checks that the estimates agree.
+    """
 
     x: np.ndarray
     P: np.ndarray
 
-    def compute_process_sigmas(
-        self, dt: float, fx: Callable[..., Any] | None = None, **fx_args: Any
+    def predict(
+        self,
+        dt: float | None = None,
+        UT: Any = None,
+        fx: Callable[..., Any] | None = None,
+        **fx_args: Any,
     ) -> None:
-        fx = self.fx if fx is None else fx
-        sigmas = self.points_fn.sigma_points(self.x, self.P)
-        self.sigmas_f = np.asarray(fx(sigmas, dt, **fx_args), dtype=float)
+        self.P = self.P + self.Q
+        self.sigmas_f = self.points_fn.sigma_points(self.x, self.P)
+        self.x_prior = self.x.copy()
+        self.P_prior = self.P.copy()
 
     def update(
         self,
@@ -63,28 +75,6 @@ class VectorizedUKF(UnscentedKalmanFilter):
         self._log_likelihood = None
         self._likelihood = None
         self._mahalanobis = None
-
-
-class RandomWalkUKF(VectorizedUKF):
-    """The UKF of (52): ``w' = 0 + v``, so the prediction is ``x, P + Q`` exactly.
-
-    filterpy's ``predict`` would draw sigma points, pass them through the identity,
-    recombine them into the same x and P (plus Q) and draw them again: two Cholesky
-    factorisations and an unscented transform to add Q. This does the same in one
-    (the plain filter in the tests checks that the estimates agree).
-    """
-
-    def predict(
-        self,
-        dt: float | None = None,
-        UT: Any = None,
-        fx: Callable[..., Any] | None = None,
-        **fx_args: Any,
-    ) -> None:
-        self.P = self.P + self.Q
-        self.sigmas_f = self.points_fn.sigma_points(self.x, self.P)
-        self.x_prior = self.x.copy()
-        self.P_prior = self.P.copy()
 
 
 @dataclass(frozen=True)
