@@ -120,13 +120,7 @@ def parse(data: dict[str, Any]) -> CompanionScenario:
         if key not in ukf_fields | diag_fields:
             names = ", ".join(sorted(ukf_fields | diag_fields))
             raise ConfigError(f"[companion.fdd] unknown field '{key}' (known: {names})")
-    try:
-        strategy = Strategy(comp.get("replan", "auto"))
-    except ValueError:
-        names = ", ".join(m.value for m in Strategy)
-        raise ConfigError(
-            f"[companion] replan must be one of {names}, got {comp['replan']!r}"
-        ) from None
+    strategy = _choice(Strategy, comp, "replan", "auto")
     omega = _number(comp, "stop_omega_radps", "[companion] stop_omega_radps", 1.0)
     hold = _number(comp, "replan_hold_s", "[companion] replan_hold_s", 2.0)
     delay = _number(comp, "ftc_delay_s", "[companion] ftc_delay_s", 0.0)
@@ -137,13 +131,7 @@ def parse(data: dict[str, Any]) -> CompanionScenario:
         raise ConfigError(
             "[companion] stop_omega_radps must be > 0, replan_hold_s and ftc_delay_s >= 0"
         )
-    try:
-        mode = Mode(comp.get("mode", "nominal"))
-    except ValueError:
-        names = ", ".join(m.value for m in Mode)
-        raise ConfigError(
-            f"[companion] mode must be one of {names}, got {comp['mode']!r}"
-        ) from None
+    mode = _choice(Mode, comp, "mode", "nominal")
     return CompanionScenario(
         name=name,
         duration_s=duration,
@@ -198,6 +186,15 @@ def _mission(t: dict[str, Any]) -> MissionSpec:
     if not 0.0 < rho <= 1.0:
         raise ConfigError(f"[mission] rho must be in (0, 1], got {rho}")
     return MissionSpec(start, goal, start_at, theta, phi, rho)
+
+
+def _choice(cls: Any, table: dict[str, Any], key: str, default: str) -> Any:
+    """An Enum member named by ``[companion] key``, or an error listing the choices."""
+    try:
+        return cls(table.get(key, default))
+    except ValueError:
+        names = ", ".join(m.value for m in cls)
+        raise ConfigError(f"[companion] {key} must be one of {names}, got {table[key]!r}") from None
 
 
 def _table(value: Any, where: str) -> dict[str, Any]:
