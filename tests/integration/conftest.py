@@ -8,7 +8,7 @@ import re
 import subprocess
 import sys
 import time
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any
 
@@ -16,6 +16,8 @@ import pytest
 
 os.environ["MAVLINK20"] = "1"
 from pymavlink import mavutil
+
+from tests.integration.relay import Relay
 
 ROOT = Path(__file__).resolve().parents[2]
 STARTUP_TIMEOUT_S = 30.0
@@ -115,13 +117,43 @@ def fly(
     scenario: Path,
     *companion_args: str,
     plant_args: tuple[str, ...] = (),
+    name: str = "result",
 ) -> dict[str, Any]:
+    """One flight of the two real processes; the companion's summary record."""
+    return fly_through_relay(
+        sitl_factory,
+        tmp_path,
+        scenario,
+        *companion_args,
+        plant_args=plant_args,
+        name=name,
+        relay=False,
+    )[1]
+
+
+def fly_through_relay(
+    sitl_factory: Any,
+    tmp_path: Path,
+    scenario: Path,
+    *companion_args: str,
+    plant_args: tuple[str, ...] = (),
+    name: str = "result",
+    drop: Callable[[int], bool] = lambda k: False,
+    relay: bool = True,
+) -> tuple[Relay | None, dict[str, Any], SitlProcess]:
+    """A flight with a :class:`Relay` (recording commands, maybe dropping answers) between
+    the processes; returns the relay, the summary record and the stopped plant."""
     plant = sitl_factory("--scenario", str(scenario), *plant_args)
-    result = tmp_path / "result.json"
-    proc = companion(plant.port, result, "--scenario", str(scenario), "--quiet", *companion_args)
+    middle = Relay(plant.port, drop) if relay else None
+    result = tmp_path / f"{name}.json"
+    port = middle.port if middle is not None else plant.port
+    proc = companion(port, result, "--scenario", str(scenario), "--quiet", *companion_args)
     _, err = proc.communicate(timeout=300)
     assert proc.returncode == 0, err
-    return json.loads(result.read_text())
+    if middle is not None:
+        middle.close()
+    plant.stop()
+    return middle, json.loads(result.read_text()), plant
 
 
 @pytest.fixture

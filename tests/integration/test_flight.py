@@ -9,7 +9,7 @@ from typing import Any
 
 import pytest
 
-from tests.integration.conftest import ROOT, Client, companion, fly
+from tests.integration.conftest import ROOT, Client, companion, fly, fly_through_relay
 from tests.integration.relay import Relay
 
 PAPER = ROOT / "scenarios" / "paper-fig8.toml"
@@ -121,25 +121,20 @@ def test_goal_from_a_ground_station_is_flown(sitl_factory: Any, tmp_path: Path) 
 def run_through_relay(
     sitl_factory: Any, tmp_path: Path, drop: Any, seed: str = "3"
 ) -> tuple[Relay, dict[str, Any], Any]:
-    plant = sitl_factory("--scenario", str(PAPER), "--seed", seed, "--no-faults")
-    relay = Relay(plant.port, drop)
-    result = tmp_path / f"r{time.monotonic_ns()}.json"
-    proc = companion(
-        relay.port,
-        result,
-        "--scenario",
-        str(PAPER),
-        "--quiet",
+    relay, result, plant = fly_through_relay(
+        sitl_factory,
+        tmp_path,
+        PAPER,
         "--duration-s",
         "8",
         "--mode",
         "nominal",
+        plant_args=("--seed", seed, "--no-faults"),
+        name=f"r{time.monotonic_ns()}",
+        drop=drop,
     )
-    _, err = proc.communicate(timeout=300)
-    assert proc.returncode == 0, err
-    relay.close()
-    plant.stop()
-    return relay, json.loads(result.read_text()), plant
+    assert relay is not None
+    return relay, result, plant
 
 
 def test_lockstep_runs_give_identical_commands(sitl_factory: Any, tmp_path: Path) -> None:

@@ -2,14 +2,12 @@
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 from typing import Any
 
 import pytest
 
-from tests.integration.conftest import ROOT, companion, fly
-from tests.integration.relay import Relay
+from tests.integration.conftest import ROOT, fly, fly_through_relay
 
 PAPER = ROOT / "scenarios" / "paper-fig8.toml"
 SATURATING = ROOT / "scenarios" / "saturating.toml"
@@ -90,24 +88,19 @@ def test_decisions_and_commands_do_not_depend_on_ground_truth(
 ) -> None:
     runs = []
     for truth in ((), ("--no-truth",)):
-        plant = sitl_factory("--scenario", str(SATURATING), *truth)
-        relay = Relay(plant.port)
-        result = tmp_path / f"truth{len(truth)}.json"
-        proc = companion(
-            relay.port,
-            result,
-            "--scenario",
-            str(SATURATING),
-            "--quiet",
+        relay, result, _ = fly_through_relay(
+            sitl_factory,
+            tmp_path,
+            SATURATING,
             "--mode",
             "ftc+replan",
             "--duration-s",
             "10",
+            plant_args=truth,
+            name=f"truth{len(truth)}",
         )
-        _, err = proc.communicate(timeout=300)
-        assert proc.returncode == 0, err
-        relay.close()
-        runs.append((relay.commands, json.loads(result.read_text())))
+        assert relay is not None
+        runs.append((relay.commands, result))
     (with_truth, r1), (without, r2) = runs
     assert len(with_truth) == 2000 and with_truth == without
     keys = (

@@ -15,7 +15,7 @@ import pytest
 from mcap.reader import make_reader
 
 from companion.logs import recover
-from tests.integration.conftest import ROOT, companion
+from tests.integration.conftest import ROOT, fly
 
 os.environ["MAVLINK20"] = "1"
 from pymavlink import mavutil
@@ -25,27 +25,22 @@ SATURATING = ROOT / "scenarios" / "saturating.toml"
 
 
 def recorded_flight(
-    sitl_factory: Any, tmp_path: Path, name: str = "run", *args: str
+    sitl_factory: Any, tmp_path: Path, name: str = "run"
 ) -> tuple[Path, dict[str, Any]]:
-    plant = sitl_factory("--scenario", str(SATURATING))
-    log, result = tmp_path / f"{name}.mcap", tmp_path / f"{name}.json"
-    proc = companion(
-        plant.port,
-        result,
-        "--scenario",
-        str(SATURATING),
-        "--quiet",
+    log = tmp_path / f"{name}.mcap"
+    r = fly(
+        sitl_factory,
+        tmp_path,
+        SATURATING,
         "--mode",
         "ftc+replan",
         "--duration-s",
         "8",
         "--record",
         str(log),
-        *args,
+        name=name,
     )
-    _, err = proc.communicate(timeout=300)
-    assert proc.returncode == 0, err
-    return log, json.loads(result.read_text())
+    return log, r
 
 
 def qball_ftc(*args: str) -> subprocess.CompletedProcess[str]:
