@@ -17,10 +17,24 @@ from typing import Any
 
 import control
 import numpy as np
+from scipy.linalg import expm
 
 from companion.errors import ConfigError
 from companion.model import ModelParams
-from companion.planning.quadrotor import N_STATES, linear_model, unmixer
+from companion.planning.quadrotor import (
+    IPH,
+    IPS,
+    ITH,
+    IVX,
+    IVY,
+    IVZ,
+    IX,
+    IY,
+    IZ,
+    N_STATES,
+    linear_model,
+    unmixer,
+)
 
 N_INTEGRATORS = 4
 
@@ -117,6 +131,11 @@ class LqrController:
         err = x - x_ref
         self.xi = np.linalg.solve(self.gains.K_i, wrench_ff - self.gains.K_x @ err - wrench)
 
+    def reset(self) -> None:
+        """Empty the integrators: a reference that starts at the measured state has no
+        accumulated error for them to carry."""
+        self.xi = np.zeros(N_INTEGRATORS)
+
     def integrate(self, x: np.ndarray, x_ref: np.ndarray, saturated: bool, dt_s: float) -> None:
         """Advance the integrators one period, unless a motor is saturated (anti-windup)."""
         if not saturated:
@@ -127,3 +146,52 @@ def saturate(pwm: np.ndarray, pwm_max: float) -> tuple[np.ndarray, np.ndarray]:
     """Clip to [0, pwm_max]; returns the clipped PWM and which motors were clipped."""
     clipped = np.clip(pwm, 0.0, pwm_max)
     return clipped, clipped != pwm
+
+
+@dataclass(frozen=True)
+class FeedbackForecast:
+    """The feedback the law will still add from now on, if the loop behaves as designed.
+
+    ``pwm`` (n, 4) is the effective PWM of the feedback wrench at ``k * dt_s`` from now.
+    """
+
+    dt_s: float
+    pwm: np.ndarray
+    position_error_m: float
+    velocity_error_mps: float
+    attitude_error_deg: float
+
+
+def forecast_feedback(
+    p: ModelParams,
+    gains: LqrGains,
+    err: np.ndarray,
+    xi: np.ndarray,
+    horizon_s: float,
+    dt_s: float,
+) -> FeedbackForecast:
+    """Predict the feedback from the tracking error ``err = x - x_ref`` and the integrators.
+
+    Along a flat reference with its feed-forward (44), the error of the linear model (39)
+    obeys ``e' = (A - B K_x) e - B K_i xi``, ``xi' = C_f e``: the closed loop decays from
+    where it is now, and the feedback wrench is ``-K_x e - K_i xi`` all the way (mapped to
+    PWM by the inverse of (37)). The motor lag the design leaves out is for the reserve.
+    """
+    m = linear_model(p)
+    K = np.hstack([gains.K_x, gains.K_i])
+    A_cl = np.block([[m.A, np.zeros((N_STATES, N_INTEGRATORS))], [gains.Cf, np.zeros((4, 4))]])
+    A_cl[:N_STATES] -= m.B @ K
+    step = expm(A_cl * dt_s)
+    n = max(round(horizon_s / dt_s), 1) + 1
+    z = np.empty((n, N_STATES + N_INTEGRATORS))
+    z[0] = np.concatenate([err, xi])
+    for k in range(1, n):
+        z[k] = step @ z[k - 1]
+    pwm = (z @ -K.T) @ unmixer(p).T
+    return FeedbackForecast(
+        dt_s,
+        pwm,
+        float(np.linalg.norm(err[[IX, IY, IZ]])),
+        float(np.linalg.norm(err[[IVX, IVY, IVZ]])),
+        float(np.degrees(np.max(np.abs(err[[ITH, IPH, IPS]])))),
+    )

@@ -6,19 +6,25 @@ the same object runs live, in lockstep and in replay.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
 
-from companion.control import ControlTerms, LqrController, design, saturate
-from companion.decision import decide
+from companion.control import ControlTerms, LqrController, design, forecast_feedback, saturate
+from companion.decision import Situation, decide
 from companion.errors import InfeasibleError
 from companion.events import Event, EventKind
 from companion.fdd.diagnosis import Diagnoser, Diagnosis, Phase
 from companion.fdd.ukf import Estimate, FaultEstimator
 from companion.mission import Mission
 from companion.model import ModelParams
-from companion.planning.quadrotor import feedforward_wrench, mixer, reference_state
+from companion.planning.quadrotor import (
+    IZ,
+    feedforward_wrench,
+    mixer,
+    reference_state,
+)
 from companion.scenario import CompanionScenario, Mode
 from companion.wire import quantize
 
@@ -57,22 +63,31 @@ def measured_flat_state(p: ModelParams, x: np.ndarray) -> np.ndarray:
     return d
 
 
+GROUND_CONTACT_M = 0.02  # measured height below which the vehicle touches the ground
+UNTRUSTED_AFTER_GROUND_S = 1.0
+FORECAST_DT_S = 0.01  # grid of the feedback forecast at t_r
+FORECAST_SETTLE_S = 2.0  # the forecast runs on this long after the reference comes to rest
+FORECAST_MAX_S = 20.0
+
+
 class CompanionCore:
     def __init__(self, scenario: CompanionScenario) -> None:
         self.scenario = scenario
         self.params = scenario.model
         self.mode = scenario.mode
-        self.mission = Mission(scenario.model, scenario.mission)
+        self.mission = Mission(scenario.model, scenario.mission, scenario.replan.pwm_reserve)
         self.controller = LqrController(scenario.model, design(scenario.model, scenario.lqr))
         self.estimator = FaultEstimator(scenario.model, scenario.ukf)
         self.diagnoser = Diagnoser(scenario.diagnosis)
         self.gamma_hat: tuple[float, float, float, float] | None = None
+        self.t_r_s: float | None = None  # the first t_r
         self.replanned = False
+        self._applied: Diagnosis | None = None  # the diagnosis the compensation follows
         self._t_frep_s: float | None = None
         self._last_t_s: float | None = None
         self._pending_events: list[Event] = []
         self._last_pwm = np.full(4, scenario.model.hover_pwm_norm)
-        self._bumpless_from: np.ndarray | None = None
+        self._untrusted_until_s = -math.inf  # no new detection before (ground contact)
 
     def step(self, t_s: float, x: np.ndarray) -> StepOutput:
         """One control period from the measured state ``x`` (12, paper frame) at ``t_s``."""
@@ -80,21 +95,20 @@ class CompanionCore:
         dt = p.control_period_s if self._last_t_s is None else t_s - self._last_t_s
         self._last_t_s = t_s
         events, self._pending_events = self._pending_events, []
-        self._x = x
         est = self.estimator.step(x)
         if est.reset is not None:
             events.append(Event(t_s, EventKind.ESTIMATOR_RESET, f"FDD reset: {est.reset}"))
-        events.extend(self._diagnose(t_s, est))
+        events.extend(self._diagnosis_events(t_s, x, est))
         derivs, started = self.mission.reference(t_s)
         events.extend(started)
         x_ref = reference_state(p, derivs)
         wrench_ff = feedforward_wrench(p, derivs)
-        if self._bumpless_from is not None and self.gamma_hat is not None:
-            # t_r: the feedback has already been fighting the fault; hand over without a jump
-            # (the integrators take the nominal wrench that, compensated, gives the last PWM).
-            target = mixer(p) @ (np.asarray(self.gamma_hat) * self._bumpless_from)
-            self.controller.retarget(x, x_ref, wrench_ff, target)
-            self._bumpless_from = None
+        due = self._due_diagnosis(t_s)
+        if due is not None:  # t_r: compensate, hand over, decide on the reference
+            events.extend(self._reconfigure(t_s, due, x, x_ref, wrench_ff))
+            derivs = self.mission.reference_at(t_s)
+            x_ref = reference_state(p, derivs)
+            wrench_ff = feedforward_wrench(p, derivs)
         terms = self.controller.nominal(x, x_ref, wrench_ff)
         pwm_cmd = terms.pwm_nom
         if self.gamma_hat is not None:
@@ -117,97 +131,111 @@ class CompanionCore:
             tuple(events),
         )
 
-    def _diagnose(self, t_s: float, est: Estimate) -> list[Event]:
-        events = []
-        phase = self.diagnoser.update(t_s, est.w_hat)
+    def _diagnosis_events(self, t_s: float, x: np.ndarray, est: Estimate) -> list[Event]:
+        """Run the decision rule on the estimate; an event when its phase changes."""
+        if x[IZ] < GROUND_CONTACT_M:  # (36) has no ground: the estimates mean nothing there
+            self._untrusted_until_s = t_s + UNTRUSTED_AFTER_GROUND_S
+        phase = self.diagnoser.update(t_s, est.w_hat, t_s >= self._untrusted_until_s)
+        first = not self.diagnoser.history
         if phase is Phase.DETECTED:
             motors = ", ".join(str(m) for m in self.diagnoser.motors)
-            w = max(est.w_hat)
-            events.append(
-                Event(
-                    t_s, EventKind.FAULT_DETECTED, f"fault detected: motor {motors} (w_hat {w:.2f})"
-                )
-            )
-        elif phase is Phase.DIAGNOSED:
+            what = "fault detected" if first else "fault change detected"
+            w = max(est.w_hat[m - 1] for m in self.diagnoser.motors)
+            return [Event(t_s, EventKind.FAULT_DETECTED, f"{what}: motor {motors} (w_hat {w:.2f})")]
+        if phase is Phase.DIAGNOSED:
             d = self.diagnoser.diagnosis
             assert d is not None
             text = ", ".join(
                 f"motor {m} loss {w:.2f}" for m, w in zip(d.motors, d.losses, strict=True)
             )
-            events.append(Event(t_s, EventKind.FAULT_DIAGNOSED, f"fault diagnosed: {text}"))
+            return [Event(t_s, EventKind.FAULT_DIAGNOSED, f"fault diagnosed: {text or 'none'}")]
+        return []
+
+    def _due_diagnosis(self, t_s: float) -> Diagnosis | None:
+        """A diagnosis the compensation does not follow yet, once ``ftc_delay_s`` has passed."""
         d = self.diagnoser.diagnosis
         if (
-            d is not None
-            and self.gamma_hat is None
-            and self.mode in COMPENSATING
-            and t_s >= d.t_diagnose_s + self.scenario.ftc_delay_s
+            d is None
+            or d is self._applied
+            or self.mode not in COMPENSATING
+            or t_s < d.t_diagnose_s + self.scenario.ftc_delay_s
         ):
-            events.extend(self._reconfigure(t_s, d))
-        return events
+            return None
+        return d
 
-    def _reconfigure(self, t_s: float, d: Diagnosis) -> list[Event]:
+    def _reconfigure(
+        self, t_s: float, d: Diagnosis, x: np.ndarray, x_ref: np.ndarray, wrench_ff: np.ndarray
+    ) -> list[Event]:
         """t_r: apply the compensation and, in ftc+replan, decide on the reference."""
+        self._applied = d
         self.gamma_hat = d.gamma
+        self.t_r_s = t_s if self.t_r_s is None else self.t_r_s
         if self.scenario.bumpless:
-            self._bumpless_from = self._last_pwm.copy()
+            # The feedback has already been fighting the fault; hand over without a jump
+            # (the integrators take the nominal wrench that, compensated, gives the last PWM).
+            target = mixer(self.params) @ (np.asarray(d.gamma) * self._last_pwm)
+            self.controller.retarget(x, x_ref, wrench_ff, target)
         gamma = ", ".join(f"{g:.2f}" for g in d.gamma)
         events = [Event(t_s, EventKind.FTC_ON, f"FTC on: gamma_hat {gamma}")]
         if self.mode is not Mode.FTC_REPLAN:
             return events
         mission = self.mission
+        mission.gamma = d.gamma  # every plan from now on is made under (30)
         if mission.pending:  # diagnosed before the move: plan it under (30) from the start
-            mission.gamma = d.gamma
             self.replanned = True
             events.append(
                 Event(t_s, EventKind.REPLAN, "re-plan: the move will be planned under (30)")
             )
-            return events
-        traj = mission.trajectory(t_s)
-        if traj is None:
-            return events
-        post = mission.limits(d.gamma)
+        events.append(self._decide(t_s, x, x_ref))
+        return events
+
+    def _decide(self, t_s: float, x: np.ndarray, x_ref: np.ndarray) -> Event:
+        """(28) with the feedback on the remaining reference; continue or re-plan."""
+        mission, p = self.mission, self.params
+        horizon = min(max(mission.rest_at_s() - t_s, 0.0) + FORECAST_SETTLE_S, FORECAST_MAX_S)
+        situation = Situation(
+            t_s,
+            measured_flat_state(p, x),
+            mission.reference_at(t_s),
+            mission.trajectory(t_s),
+            mission.reference_many,
+            forecast_feedback(
+                p, self.controller.gains, x - x_ref, self.controller.xi, horizon, FORECAST_DT_S
+            ),
+        )
+        post = mission.limits()
         try:
-            dec = decide(
-                self.params,
-                self.scenario.replan,
-                traj,
-                t_s,
-                (
-                    measured_flat_state(self.params, self._x),
-                    mission.active(t_s).reference.derivs(t_s),
-                ),
-                mission.goal_xyz,
-                post,
-            )
+            dec = decide(p, self.scenario.replan, situation, mission.target_xyz, post)
         except InfeasibleError as exc:
-            events.append(Event(t_s, EventKind.CONTINUE, f"continue (no feasible re-plan): {exc}"))
-            return events
+            return Event(t_s, EventKind.CONTINUE, f"continue (no feasible re-plan): {exc}")
         c = dec.certificate
+        fb = c.feedback
+        assert fb is not None
+        weakest = int(np.argmin(post.gamma))
+        assumed = (
+            f"reserve {post.pwm_reserve[weakest]:.4f} on motor {weakest + 1}, "
+            f"error {fb.position_error_m * 100:.1f} cm"
+        )
         if not dec.replan:
-            events.append(
-                Event(
-                    t_s,
-                    EventKind.CONTINUE,
-                    f"continue: {dec.reason}, least margin {min(c.margins.values()):.4f}",
-                    c,
-                )
-            )
-            return events
+            text = f"continue: {dec.reason}, least margin {min(c.margins.values()):.4f} ({assumed})"
+            return Event(t_s, EventKind.CONTINUE, text, c)
         mission.replace_from(t_s, dec.segments)
-        mission.gamma = d.gamma
+        if dec.from_measured:
+            # Hand over to the new reference without a jump: the integrators take what the
+            # law needs to repeat the last command from the vehicle's own state.
+            now = mission.reference_at(t_s)
+            target = mixer(p) @ (np.asarray(self.gamma_hat) * self._last_pwm)
+            self.controller.retarget(x, reference_state(p, now), feedforward_wrench(p, now), target)
         self.replanned = True
         self._t_frep_s = c.t_f_s
         assert dec.strategy is not None and dec.arrival_s is not None
-        events.append(
-            Event(
-                t_s,
-                EventKind.REPLAN,
-                f"re-plan ({dec.strategy.value}): {dec.reason}; t_frep {c.t_f_s:.2f}s, "
-                f"arrive at {dec.arrival_s:.2f}s",
-                c,
-            )
+        return Event(
+            t_s,
+            EventKind.REPLAN,
+            f"re-plan ({dec.strategy.value}): {dec.reason} ({assumed}); "
+            f"t_frep {c.t_f_s:.2f}s, arrive at {dec.arrival_s:.2f}s",
+            c,
         )
-        return events
 
     @property
     def t_frep_s(self) -> float | None:

@@ -1,28 +1,40 @@
 """The decision module (SPEC 3.5; Sections 2.1.2, 3.4 steps 5-7, 4.6).
 
 With Γ̂ known at t_r: does the remaining reference satisfy (28),
-``u_lo <= Γ^-1 u*(t) <= u_hi``, i.e. the post-fault bounds Γ·u of (30)? If so, continue.
-If not, re-plan to the original goal, the paper's way (a slow critically damped stop,
-a hold, then a rest-to-rest minimum-time plan under (30)) or directly from the moving
-reference state (:func:`~companion.planning.planner.plan_from_state`); ``auto`` takes
-whichever arrives sooner.
+``u_lo <= Γ^-1 u*(t) <= u_hi``, i.e. the post-fault bounds Γ·u of (30)? Beyond the paper
+the check counts the feedback too: the upper bounds keep a reserve of each motor's
+post-fault range (``pwm_reserve``), and the feedback the LQR will still add to correct
+the tracking error at t_r (forecast on the closed loop of the design model) must fit
+with the feed-forward inside the bounds. If it all fits, continue. If not, re-plan to
+the original goal from where the vehicle *is* (the measured state), either directly
+(:func:`~companion.planning.planner.plan_from_state`) or the paper's way: a stop, a
+hold, then a rest-to-rest minimum-time plan under (30). The stop is a least-snap
+polynomial that respects the post-fault bounds by construction
+(:mod:`companion.planning.stop`), or the paper's slow critically damped second-order
+reference from the reference state (``stop = "damped"``). ``auto`` takes whichever
+arrives sooner.
 """
 
 from __future__ import annotations
 
 import enum
-from dataclasses import dataclass
+from collections.abc import Callable
+from dataclasses import dataclass, replace
 
 import numpy as np
 from numpy.polynomial import Polynomial
 
+from companion.control import FeedbackForecast
 from companion.errors import InfeasibleError
 from companion.model import ModelParams
-from companion.planning.certificate import Certificate, certify
+from companion.planning.certificate import Certificate, FeedbackCheck, certify
 from companion.planning.planner import Plan, plan_from_state, plan_rest_to_rest
-from companion.planning.quadrotor import Limits
+from companion.planning.quadrotor import Limits, unmixer
+from companion.planning.stop import plan_stop
 from companion.planning.trajectory import Trajectory
 from companion.stopping import StoppingReference
+
+START_GRACE_S = 0.2  # a re-plan from where the vehicle is may start outside the bounds
 
 
 class Strategy(enum.Enum):
@@ -31,11 +43,18 @@ class Strategy(enum.Enum):
     DIRECT = "direct"
 
 
+class StopKind(enum.Enum):
+    LEAST_SNAP = "least-snap"  # from the measured state, inside the bounds by construction
+    DAMPED = "damped"  # the paper's: fixed natural frequency, damping 1, from the reference
+
+
 @dataclass(frozen=True)
 class ReplanConfig:
     strategy: Strategy = Strategy.AUTO
-    stop_omega_radps: float = 1.0  # the temporary reference's natural frequency
+    stop_omega_radps: float = 1.0  # the damped stop's natural frequency
     hold_s: float = 2.0  # at rest before the new plan (the paper held 30 s)
+    pwm_reserve: float = 0.03  # share of each motor's post-fault range kept for the feedback
+    stop: StopKind = StopKind.LEAST_SNAP
 
 
 @dataclass(frozen=True)
@@ -47,6 +66,18 @@ class Segment:
 
 
 @dataclass(frozen=True)
+class Situation:
+    """What the decision sees at t_r (flat-output derivatives are (5, 3), paper frame)."""
+
+    t_r_s: float
+    measured: np.ndarray  # the vehicle's state as flat derivatives
+    reference_now: np.ndarray  # the reference's
+    active: Trajectory | None  # the polynomial in force (None during the paper's stop)
+    reference_many: Callable[[np.ndarray], np.ndarray]  # the reference in force, (n, 5, 3)
+    forecast: FeedbackForecast  # the feedback still to come
+
+
+@dataclass(frozen=True)
 class Decision:
     replan: bool
     reason: str
@@ -54,6 +85,7 @@ class Decision:
     certificate: Certificate  # of the remaining reference (continue) or of the new plan
     arrival_s: float | None
     strategy: Strategy | None
+    from_measured: bool = False  # the new reference starts at the measured state
 
 
 def remaining(traj: Trajectory, t_r_s: float) -> Trajectory:
@@ -76,6 +108,48 @@ def check_remaining(p: ModelParams, traj: Trajectory, t_r_s: float, post: Limits
     return certify(p, post, remaining(traj, t_r_s), "remaining")
 
 
+def check_with_feedback(p: ModelParams, sit: Situation, post: Limits) -> Certificate:
+    """(28) on the remaining feed-forward (exact extrema), and on feed-forward plus the
+    forecast feedback (sampled on the forecast's grid): the certificate's PWM margins
+    are the smaller of the two, and its ``feedback`` says what was assumed."""
+    active = sit.active
+    if active is None:  # the paper's stop: its feed-forward is checked on the grid only
+        active = Trajectory(sit.t_r_s, 0.0, np.array([sit.reference_now[0]]))
+    cert = check_remaining(p, active, sit.t_r_s, post)
+    fc = sit.forecast
+    times = sit.t_r_s + fc.dt_s * np.arange(fc.pwm.shape[0])
+    total = _wrenches(p, sit.reference_many(times), post.tilt) @ unmixer(p).T + fc.pwm
+    peak, low = total.max(axis=0), total.min(axis=0)
+    hi, lo = post.pwm_hi(p), post.pwm_lo(p)
+    margins = dict(cert.margins)
+    for i in range(4):
+        margins[f"motor {i + 1} upper"] = min(margins[f"motor {i + 1} upper"], hi[i] - peak[i])
+        margins[f"motor {i + 1} lower"] = min(margins[f"motor {i + 1} lower"], low[i] - lo[i])
+    check = FeedbackCheck(
+        position_error_m=fc.position_error_m,
+        velocity_error_mps=fc.velocity_error_mps,
+        attitude_error_deg=fc.attitude_error_deg,
+        peak_feedback_pwm=tuple(float(v) for v in np.abs(fc.pwm).max(axis=0)),
+        peak_pwm=tuple(float(v) for v in peak),
+        min_pwm=tuple(float(v) for v in low),
+        horizon_s=float(times[-1] - sit.t_r_s),
+    )
+    return replace(cert, margins=margins, feedback=check)
+
+
+def _wrenches(p: ModelParams, derivs: np.ndarray, tilt: bool) -> np.ndarray:
+    """The feed-forward (44) at many samples (n, 5, 3) -> (n, 4); with ``tilt`` the thrust
+    (36) needs while tilted."""
+    g = p.gravity_mps2
+    w = np.zeros((derivs.shape[0], 4))
+    w[:, 0] = p.mass_kg * (derivs[:, 2, 2] + g)
+    w[:, 1] = p.inertia_pitch_kgm2 * derivs[:, 4, 0] / g
+    w[:, 2] = -p.inertia_roll_kgm2 * derivs[:, 4, 1] / g
+    if tilt:
+        w[:, 0] /= np.cos(derivs[:, 2, 0] / g) * np.cos(derivs[:, 2, 1] / g)
+    return w
+
+
 def holds(cert: Certificate) -> bool:
     return min(cert.margins.values()) >= 0.0
 
@@ -83,54 +157,56 @@ def holds(cert: Certificate) -> bool:
 def decide(
     p: ModelParams,
     cfg: ReplanConfig,
-    traj: Trajectory,
-    t_r_s: float,
-    starts: tuple[np.ndarray, ...],
+    sit: Situation,
     goal_xyz: np.ndarray,
     post: Limits,
 ) -> Decision:
-    """Continue or re-plan at ``t_r_s``.
-
-    ``starts`` are flat-output derivatives (5, 3) to re-plan from, in order of preference:
-    the measured state (no tracking error left for the feedback to correct, which would
-    push the damaged motor into saturation), then the reference state. The paper's stop
-    starts from the last of them, the reference.
-    """
-    cert = check_remaining(p, traj, t_r_s, post)
+    """Continue or re-plan at ``sit.t_r_s`` under the post-fault bounds ``post`` (which
+    carry the reserve: the check and every new plan keep it)."""
+    cert = check_with_feedback(p, sit, post)
     if holds(cert):
-        return Decision(False, "(28) holds on the remaining reference", (), cert, None, None)
+        return Decision(False, "(28) holds with the feedback", (), cert, None, None)
     worst = min(cert.margins, key=lambda k: cert.margins[k])
     why = f"(28) fails: {worst} short by {-cert.margins[worst]:.4g}"
     options: list[tuple[float, Strategy, tuple[Segment, ...], Plan]] = []
     failures = []
+    t_r = sit.t_r_s
+    post = replace(post, grace_s=START_GRACE_S)  # from the measured state, maybe outside
     if cfg.strategy in (Strategy.AUTO, Strategy.DIRECT):
-        for start in starts:
-            try:
-                plan = plan_from_state(p, t_r_s, start, goal_xyz, post)
-            except InfeasibleError as exc:
-                failures.append(f"direct: {exc}")
-                continue
-            options.append(
-                (plan.trajectory.t_end_s, Strategy.DIRECT, (Segment(t_r_s, plan.trajectory),), plan)
-            )
-            break
-    if cfg.strategy in (Strategy.AUTO, Strategy.PAPER):
-        now = starts[-1]
-        stop = StoppingReference(t_r_s, now[0].copy(), now[1].copy(), cfg.stop_omega_radps)
-        t_r2 = t_r_s + stop.settle_s() + cfg.hold_s
         try:
-            plan = plan_rest_to_rest(p, stop.rest_xyz, goal_xyz, post, t_r2)
-            options.append(
-                (
-                    plan.trajectory.t_end_s,
-                    Strategy.PAPER,
-                    (Segment(t_r_s, stop), Segment(t_r2, plan.trajectory)),
-                    plan,
-                )
-            )
+            plan = plan_from_state(p, t_r, sit.measured, goal_xyz, post, widen=True)
+        except InfeasibleError as exc:
+            failures.append(f"direct: {exc}")
+        else:
+            seg = (Segment(t_r, plan.trajectory),)
+            options.append((plan.trajectory.t_end_s, Strategy.DIRECT, seg, plan))
+    if cfg.strategy in (Strategy.AUTO, Strategy.PAPER):
+        try:
+            arrival, segments, plan = _paper_way(p, cfg, sit, goal_xyz, post)
         except InfeasibleError as exc:
             failures.append(f"paper: {exc}")
+        else:
+            options.append((arrival, Strategy.PAPER, segments, plan))
     if not options:
         raise InfeasibleError(f"{why}; no re-plan is feasible ({'; '.join(failures)})")
     arrival, strategy, segments, plan = min(options, key=lambda o: o[0])
-    return Decision(True, why, segments, plan.certificate, arrival, strategy)
+    new = replace(plan.certificate, feedback=cert.feedback)
+    from_measured = strategy is Strategy.DIRECT or cfg.stop is StopKind.LEAST_SNAP
+    return Decision(True, why, segments, new, arrival, strategy, from_measured)
+
+
+def _paper_way(
+    p: ModelParams, cfg: ReplanConfig, sit: Situation, goal_xyz: np.ndarray, post: Limits
+) -> tuple[float, tuple[Segment, ...], Plan]:
+    """A stop, ``hold_s`` at rest, then the rest-to-rest plan under (30)."""
+    t_r = sit.t_r_s
+    stop: Trajectory | StoppingReference
+    if cfg.stop is StopKind.LEAST_SNAP:
+        stop = plan_stop(p, t_r, sit.measured, post).trajectory
+        rest, t_r2 = stop.goal_xyz, stop.t_end_s + cfg.hold_s
+    else:
+        now = sit.reference_now
+        stop = StoppingReference(t_r, now[0].copy(), now[1].copy(), cfg.stop_omega_radps)
+        rest, t_r2 = stop.rest_xyz, t_r + stop.settle_s() + cfg.hold_s
+    plan = plan_rest_to_rest(p, rest, goal_xyz, replace(post, grace_s=0.0), t_r2)
+    return plan.trajectory.t_end_s, (Segment(t_r, stop), Segment(t_r2, plan.trajectory)), plan

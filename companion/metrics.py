@@ -34,12 +34,18 @@ class Metrics:
     last_far_t_s: float | None = None
     final_errors: list[tuple[float, float]] = field(default_factory=list)
     fault_true: list[dict[str, Any]] = field(default_factory=list)
+    t_r_s: float | None = None  # the first period with the compensation in force
+    saturated_after_tr_s: np.ndarray = field(default_factory=lambda: np.zeros(4))
     _w_true: dict[int, float] = field(default_factory=dict)
 
     def add(self, out: StepOutput, x: np.ndarray, goal_xyz: np.ndarray) -> None:
         self.steps += 1
         self.peak_pwm = np.maximum(self.peak_pwm, out.pwm_norm)
         self.saturated_s += self.dt_s * out.saturated
+        if out.gamma_hat is not None and self.t_r_s is None:
+            self.t_r_s = out.t_s
+        if self.t_r_s is not None:
+            self.saturated_after_tr_s += self.dt_s * out.saturated
         pos = x[[IX, IY, IZ]]
         if out.t_s >= self.start_at_s:
             err = float(np.linalg.norm(pos - out.reference[0]))
@@ -83,6 +89,12 @@ class Metrics:
             "rmse_m": math.sqrt(self.sq_err_sum / self.sq_err_n) if self.sq_err_n else math.nan,
             "peak_pwm": [float(v) for v in self.peak_pwm],
             "saturated_time_s": [round(float(v), 6) for v in self.saturated_s],
+            "t_r_s": self.t_r_s,
+            "saturated_after_tr_s": (
+                None
+                if self.t_r_s is None
+                else [round(float(v), 6) for v in self.saturated_after_tr_s]
+            ),
             "fault_true": self.fault_true,
             "peak_pitch_deg": math.degrees(self.peak_pitch_rad),
             "max_height_error_m": self.max_height_err_m,

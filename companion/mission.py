@@ -9,6 +9,7 @@ A new goal is planned from the current reference, at rest (rest to rest) or movi
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 import numpy as np
 
@@ -18,7 +19,7 @@ from companion.events import Event, EventKind
 from companion.frames import ned_to_xyz
 from companion.model import ModelParams
 from companion.planning.planner import Plan, plan_from_state, plan_rest_to_rest
-from companion.planning.quadrotor import Limits
+from companion.planning.quadrotor import Limits, reserve_share
 from companion.planning.trajectory import Trajectory, rest_to_rest_trajectory
 from companion.scenario import MissionSpec
 
@@ -28,10 +29,12 @@ Gamma = tuple[float, float, float, float]
 
 
 class Mission:
-    def __init__(self, p: ModelParams, spec: MissionSpec) -> None:
+    def __init__(self, p: ModelParams, spec: MissionSpec, pwm_reserve: float = 0.0) -> None:
         self.params = p
         self.spec = spec
+        self.pwm_reserve = pwm_reserve  # share kept for the feedback in plans under (30)
         start = np.array(ned_to_xyz(*spec.start_ned_m))
+        self.start_xyz = start
         self.segments: list[Segment] = [
             Segment(0.0, rest_to_rest_trajectory(start, start, 0.0, 0.0))
         ]
@@ -41,13 +44,15 @@ class Mission:
         self.gamma: Gamma = (1.0, 1.0, 1.0, 1.0)  # bounds the pending plan is planned under
 
     def limits(self, gamma: Gamma | None = None) -> Limits:
+        """The plan bounds under ``gamma`` (default: the Γ̂ in force); a plan under a
+        diagnosed fault, (30), keeps ``pwm_reserve`` of every motor's range for the
+        feedback, a nominal plan does not (the paper's (29))."""
         s = self.spec
-        return Limits(
-            math.radians(s.theta_max_deg),
-            math.radians(s.phi_max_deg),
-            s.rho,
-            self.gamma if gamma is None else gamma,
-        )
+        gamma = self.gamma if gamma is None else gamma
+        limits = Limits(math.radians(s.theta_max_deg), math.radians(s.phi_max_deg), s.rho, gamma)
+        if min(gamma) < 1.0:
+            limits = replace(reserve_share(self.params, limits, self.pwm_reserve), tilt=True)
+        return limits
 
     def active(self, t_s: float) -> Segment:
         return next(s for s in reversed(self.segments) if s.t0_s <= t_s)
@@ -57,22 +62,51 @@ class Mission:
         ref = self.active(t_s).reference
         return ref if isinstance(ref, Trajectory) else None
 
+    def reference_at(self, t_s: float) -> np.ndarray:
+        """Flat-output derivatives (5, 3) of the reference in force at ``t_s`` as it stands."""
+        return self.active(t_s).reference.derivs(t_s)
+
+    def reference_many(self, times_s: np.ndarray) -> np.ndarray:
+        """:meth:`reference_at` at many (increasing) times: shape (len(times_s), 5, 3)."""
+        times = np.asarray(times_s, float)
+        out = np.empty((times.size, 5, 3))
+        starts = np.array([s.t0_s for s in self.segments])
+        which = np.searchsorted(starts, times, side="right") - 1
+        for k in np.unique(which):
+            sel = which == k
+            out[sel] = self.segments[int(k)].reference.derivs_many(times[sel])
+        return out
+
+    def rest_at_s(self) -> float:
+        """When the last segment comes to rest."""
+        ref = self.segments[-1].reference
+        return ref.t_end_s if isinstance(ref, Trajectory) else ref.t0_s + ref.settle_s()
+
     def reference(self, t_s: float) -> tuple[np.ndarray, list[Event]]:
         """Flat-output derivatives (5, 3) to track at ``t_s``, and any event this started."""
         events: list[Event] = []
         if self.pending and t_s >= self.spec.start_at_s:
             self.pending = False
-            start = self.active(t_s).reference.derivs(t_s)[0]
             try:
-                plan = plan_rest_to_rest(
-                    self.params, start, self.goal_xyz, self.limits(), self.spec.start_at_s
-                )
+                plan = self._plan_from_reference(t_s, self.goal_xyz)
             except InfeasibleError as exc:  # e.g. a diagnosed loss the bounds cannot carry
                 events.append(Event(t_s, EventKind.GOAL_REFUSED, f"move refused, holding: {exc}"))
             else:
                 self.plan = plan
                 events.append(self.adopt(plan, t_s, "mission"))
         return self.active(t_s).reference.derivs(t_s), events
+
+    @property
+    def target_xyz(self) -> np.ndarray:
+        """Where the vehicle is meant to be at rest next: the start before the move."""
+        return self.start_xyz if self.pending else self.goal_xyz
+
+    def _plan_from_reference(self, t_s: float, goal: np.ndarray) -> Plan:
+        """From the reference in force at ``t_s``: rest to rest, or from its moving state."""
+        now = self.reference_at(t_s)
+        if np.max(np.abs(now[1:])) < AT_REST:
+            return plan_rest_to_rest(self.params, now[0], goal, self.limits(), t_s)
+        return plan_from_state(self.params, t_s, now, goal, self.limits())
 
     def replace_from(self, t_s: float, segments: tuple[Segment, ...]) -> None:
         """Drop every segment after ``t_s`` and follow ``segments`` instead."""
@@ -90,13 +124,8 @@ class Mission:
         reason = _goal_problem(goal_ned_m)
         if reason is None:
             goal = np.array(ned_to_xyz(*goal_ned_m))
-            now = self.active(t_s).reference.derivs(t_s)
-            limits = self.limits()
             try:
-                if np.max(np.abs(now[1:])) < AT_REST:
-                    plan = plan_rest_to_rest(self.params, now[0], goal, limits, t_s)
-                else:
-                    plan = plan_from_state(self.params, t_s, now, goal, limits)
+                plan = self._plan_from_reference(t_s, goal)
             except InfeasibleError as exc:
                 reason = str(exc)
             else:

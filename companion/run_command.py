@@ -25,7 +25,7 @@ from companion.errors import ConfigError
 from companion.report import report
 
 SCENARIOS = Path(__file__).resolve().parents[1] / "scenarios"
-DEMO_SCENARIOS = ("paper-fig8", "saturating")
+DEMO_SCENARIOS = ("paper-fig8", "saturating", "paper-lab")
 STARTUP_S = 30.0
 
 
@@ -49,10 +49,11 @@ def add_parsers(sub: Any) -> None:
     run.set_defaults(run=_run)
     demo = sub.add_parser(
         "demo",
-        help="the two shipped scenarios in all four modes",
+        help="the three shipped scenarios in all four modes",
         description="qball-ftc run in all four modes on scenarios/paper-fig8.toml (the paper's "
-        "numbers) and scenarios/saturating.toml (a faster move whose pre-fault reference would "
-        "saturate the damaged motor); logs, plots and summaries in DIR/<scenario>/.",
+        "numbers), scenarios/saturating.toml (a faster move whose pre-fault reference would "
+        "saturate the damaged motor) and scenarios/paper-lab.toml (the paper's mission on a "
+        "vehicle with the paper's margin); logs, plots and summaries in DIR/<scenario>/.",
     )
     demo.add_argument("--out", default="out/demo", metavar="DIR", help="default %(default)s")
     demo.add_argument("--quiet", action="store_true", help="no progress lines")
@@ -199,11 +200,16 @@ def _fmt(v: Any, spec: str) -> str:
     return format(v, spec)
 
 
+def _sat_after(values: list[float] | None) -> str:
+    return "-" if values is None else " ".join(f"{v:.2f}" for v in values)
+
+
 def table(results: dict[str, Any]) -> str:
     """The comparison table of SPEC 3.6."""
     head = (
         f"{'mode':<11} {'goal':<5} {'mission s':>9} {'final cm':>8} {'rmse cm':>7} "
-        f"{'peak PWM (1..4)':<31} {'sat s (1..4)':<23} {'detect s':>8} {'motor':>5} "
+        f"{'peak PWM (1..4)':<31} {'sat s (1..4)':<23} {'sat after t_r s':<23} "
+        f"{'detect s':>8} {'motor':>5} "
         f"{'w est':>6} {'replan':>6}"
     )
     lines = [head, "-" * len(head)]
@@ -217,6 +223,7 @@ def table(results: dict[str, Any]) -> str:
             f"{_fmt(r['rmse_m'] * 100, '7.2f')} "
             f"{' '.join(f'{v:.4f}' for v in r['peak_pwm']):<31} "
             f"{' '.join(f'{v:.2f}' for v in r['saturated_time_s']):<23} "
+            f"{_sat_after(r.get('saturated_after_tr_s')):<23} "
             f"{_fmt(r['detected_at_s'], '8.3f')} {_fmt(r['diagnosed_motor'], '5d')} "
             f"{_fmt(r['loss_estimate'], '6.3f')} {'yes' if r['replanned'] else 'no':>6}"
         )

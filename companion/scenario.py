@@ -14,7 +14,7 @@ from pathlib import Path
 from typing import Any
 
 from companion.control import LqrWeights
-from companion.decision import ReplanConfig, Strategy
+from companion.decision import ReplanConfig, StopKind, Strategy
 from companion.errors import ConfigError
 from companion.fdd.diagnosis import DiagnosisConfig
 from companion.fdd.ukf import UkfConfig
@@ -107,6 +107,8 @@ def parse(data: dict[str, Any]) -> CompanionScenario:
         "replan_hold_s",
         "ftc_delay_s",
         "bumpless",
+        "pwm_reserve",
+        "stop",
     )
     for key in comp:
         if key not in known:
@@ -124,6 +126,10 @@ def parse(data: dict[str, Any]) -> CompanionScenario:
     omega = _number(comp, "stop_omega_radps", "[companion] stop_omega_radps", 1.0)
     hold = _number(comp, "replan_hold_s", "[companion] replan_hold_s", 2.0)
     delay = _number(comp, "ftc_delay_s", "[companion] ftc_delay_s", 0.0)
+    reserve = _number(comp, "pwm_reserve", "[companion] pwm_reserve", ReplanConfig.pwm_reserve)
+    if not 0.0 <= reserve < 1.0:
+        raise ConfigError(f"[companion] pwm_reserve must be in [0, 1), got {reserve}")
+    stop = _choice(StopKind, comp, "stop", StopKind.LEAST_SNAP.value)
     bumpless = comp.get("bumpless", True)
     if not isinstance(bumpless, bool):
         raise ConfigError(f"[companion] bumpless must be true or false, got {bumpless!r}")
@@ -144,7 +150,7 @@ def parse(data: dict[str, Any]) -> CompanionScenario:
         diagnosis=_positive_fields(
             DiagnosisConfig, {k: v for k, v in fdd.items() if k in diag_fields}
         ),
-        replan=ReplanConfig(strategy, omega, hold),
+        replan=ReplanConfig(strategy, omega, hold, reserve, stop),
         ftc_delay_s=delay,
         bumpless=bumpless,
     )

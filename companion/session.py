@@ -130,12 +130,22 @@ class Session:
         return summary
 
     def _diagnosis_fields(self) -> dict[str, Any]:
-        d = self.core.diagnoser.diagnosis
+        history = self.core.diagnoser.history
+        first = history[0] if history else None
+        named = next((h for h in reversed(history) if h.motors), None)  # latest naming a motor
         return {
             "detected_at_s": self.core.diagnoser.t_detect_s,
-            "diagnosed_at_s": d.t_diagnose_s if d else None,
-            "diagnosed_motor": d.motors[0] if d else None,
-            "loss_estimate": d.losses[0] if d else None,
+            "diagnosed_at_s": first.t_diagnose_s if first else None,
+            "diagnosed_motor": named.motors[0] if named else None,
+            "loss_estimate": named.losses[0] if named else None,
+            "diagnoses": [
+                {
+                    "t_detect_s": h.t_detect_s,
+                    "t_diagnose_s": h.t_diagnose_s,
+                    "losses": {str(m): w for m, w in zip(h.motors, h.losses, strict=True)},
+                }
+                for h in history
+            ],
         }
 
     def _housekeeping(self, step: int, t_s: float) -> None:

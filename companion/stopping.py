@@ -40,3 +40,7 @@ class StoppingReference:
         for k in range(1, N_BC):
             out[k] = self.v0_xyz * (-w) ** (k - 1) * e
         return out
+
+    def derivs_many(self, times_s: np.ndarray) -> np.ndarray:
+        """:meth:`derivs` at many times at once: shape (len(times_s), 5, 3)."""
+        return np.array([self.derivs(float(t)) for t in np.asarray(times_s, float)])

@@ -8,6 +8,13 @@ false-alarm and detection-delay figures behind the defaults):
 * **identify** when the isolated estimate has settled (the means of the two halves of
   the last ``settle_steps`` samples differ by less than ``settle_tol``), or
   ``max_identify_steps`` after detection at the latest; the loss is the window's mean.
+
+After a diagnosis the rule keeps watching, with the diagnosed losses as the new
+baseline: an estimate that moves more than ``threshold`` away from it for
+``persistence_steps`` samples (a second motor failing, a loss that grows, a fault that
+goes away) is detected, isolated and identified again the same way. A new diagnosis
+carries every motor involved (the ones that moved and the ones diagnosed before), each
+with its window mean; a motor identified below ``threshold / 2`` counts as healthy.
 """
 
 from __future__ import annotations
@@ -57,39 +64,74 @@ class Diagnoser:
         self.phase = Phase.HEALTHY
         self._above = np.zeros(4, dtype=int)
         self._window: deque[np.ndarray] = deque(maxlen=cfg.settle_steps)
-        self.t_detect_s: float | None = None
-        self.motors: tuple[int, ...] = ()
+        self._t_detect_s: float | None = None
+        self.motors: tuple[int, ...] = ()  # isolated at the latest detection
         self._since_detect = 0
-        self.diagnosis: Diagnosis | None = None
+        self.history: list[Diagnosis] = []  # every diagnosis, oldest first
 
-    def update(self, t_s: float, w_hat: np.ndarray) -> Phase | None:
-        """Feed one estimate; returns the new phase when it changes, else None."""
+    @property
+    def diagnosis(self) -> Diagnosis | None:
+        """The diagnosis in force (the latest), or None before the first."""
+        return self.history[-1] if self.history else None
+
+    @property
+    def t_detect_s(self) -> float | None:
+        """When the first fault was detected."""
+        return self.history[0].t_detect_s if self.history else self._t_detect_s
+
+    def _baseline(self) -> np.ndarray:
+        base = np.zeros(4)
+        d = self.diagnosis
+        if d is not None:
+            for motor, w in zip(d.motors, d.losses, strict=True):
+                base[motor - 1] = w
+        return base
+
+    def update(self, t_s: float, w_hat: np.ndarray, trusted: bool = True) -> Phase | None:
+        """Feed one estimate; returns the phase entered at this sample, else None.
+
+        ``trusted = False`` (the estimator's model does not hold, e.g. on the ground)
+        starts no new detection; an identification under way goes on.
+        """
         self._window.append(np.array(w_hat, copy=True))
-        self._above = np.where(w_hat > self.cfg.threshold, self._above + 1, 0)
-        if self.phase is Phase.HEALTHY:
-            if np.any(self._above >= self.cfg.persistence_steps):
-                self.phase = Phase.DETECTED
-                self.t_detect_s = t_s
-                order = np.argsort(-w_hat)
-                self.motors = tuple(int(i) + 1 for i in order if w_hat[i] > self.cfg.threshold)
-                self._since_detect = 0
-                return Phase.DETECTED
-            return None
         if self.phase is Phase.DETECTED:
-            self._since_detect += 1
-            window = np.array(self._window)
-            idx = [m - 1 for m in self.motors]
-            half = len(window) // 2
-            drift = float(
-                np.max(np.abs(window[half:, idx].mean(axis=0) - window[:half, idx].mean(axis=0)))
+            return self._identify(t_s)
+        moved = np.abs(w_hat - self._baseline())
+        self._above = np.where((moved > self.cfg.threshold) & trusted, self._above + 1, 0)
+        if not np.any(self._above >= self.cfg.persistence_steps):
+            return None
+        self.phase = Phase.DETECTED
+        self._t_detect_s = t_s
+        order = np.argsort(-moved)
+        self.motors = tuple(int(i) + 1 for i in order if moved[i] > self.cfg.threshold)
+        self._since_detect = 0
+        return Phase.DETECTED
+
+    def _identify(self, t_s: float) -> Phase | None:
+        self._since_detect += 1
+        window = np.array(self._window)
+        idx = [m - 1 for m in self.motors]
+        half = len(window) // 2
+        drift = float(
+            np.max(np.abs(window[half:, idx].mean(axis=0) - window[:half, idx].mean(axis=0)))
+        )
+        settled = len(self._window) == self.cfg.settle_steps and drift < self.cfg.settle_tol
+        if not (settled or self._since_detect >= self.cfg.max_identify_steps):
+            return None
+        before = self.diagnosis.motors if self.diagnosis is not None else ()
+        involved = self.motors + tuple(m for m in before if m not in self.motors)
+        means = np.clip(window.mean(axis=0), 0.0, MAX_LOSS)
+        if before:  # a change: drop motors that recovered, largest loss first
+            kept = sorted(
+                (m for m in involved if means[m - 1] >= self.cfg.threshold / 2),
+                key=lambda m: -means[m - 1],
             )
-            settled = len(self._window) == self.cfg.settle_steps and drift < self.cfg.settle_tol
-            if settled or self._since_detect >= self.cfg.max_identify_steps:
-                losses = np.clip(window[:, idx].mean(axis=0), 0.0, MAX_LOSS)
-                assert self.t_detect_s is not None
-                self.diagnosis = Diagnosis(
-                    self.t_detect_s, t_s, self.motors, tuple(float(w) for w in losses)
-                )
-                self.phase = Phase.DIAGNOSED
-                return Phase.DIAGNOSED
-        return None
+        else:  # the first fault: the motors isolated at detection, in that order
+            kept = list(self.motors)
+        assert self._t_detect_s is not None
+        self.history.append(
+            Diagnosis(self._t_detect_s, t_s, tuple(kept), tuple(float(means[m - 1]) for m in kept))
+        )
+        self.phase = Phase.DIAGNOSED
+        self._above[:] = 0
+        return Phase.DIAGNOSED

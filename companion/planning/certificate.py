@@ -10,10 +10,30 @@ import numpy as np
 
 from companion.model import ModelParams
 from companion.planning.extrema import Extrema, extrema
-from companion.planning.quadrotor import Limits, expected_signals
+from companion.planning.quadrotor import GRACE_MAX_TAU, Limits, signal_rows
 from companion.planning.trajectory import Trajectory
 
 MARGIN_ROUNDOFF = 1e-9  # a binding bound's margin is zero up to the search tolerance
+
+
+@dataclass(frozen=True)
+class FeedbackCheck:
+    """The feedback a decision counted on top of the feed-forward (SPEC 3.5).
+
+    The tracking error at t_r (position, velocity and attitude parts, paper frame) and the
+    integrators after the hand-over give, through the closed loop of the design model,
+    the feedback the controller will still add; ``peak_pwm`` is the largest commanded
+    feed-forward plus that feedback per motor (effective PWM, i.e. gamma_i times what is
+    sent), ``min_pwm`` the smallest.
+    """
+
+    position_error_m: float
+    velocity_error_mps: float
+    attitude_error_deg: float
+    peak_feedback_pwm: tuple[float, ...]
+    peak_pwm: tuple[float, ...]
+    min_pwm: tuple[float, ...]
+    horizon_s: float
 
 
 @dataclass(frozen=True)
@@ -42,6 +62,8 @@ class Certificate:
     margins: dict[str, float]
     gamma: tuple[float, ...]
     rho: float
+    pwm_reserve: tuple[float, ...] = (0.0, 0.0, 0.0, 0.0)  # kept for the feedback (SPEC 3.5)
+    feedback: FeedbackCheck | None = None  # what the decision assumed the feedback needs
 
     def to_json(self) -> dict[str, Any]:
         return asdict(self)
@@ -87,9 +109,13 @@ def margins_and_peaks(
             np.r_[np.full(4, hover), 0, 0], np.zeros(6), np.r_[np.full(4, hover), 0, 0], np.zeros(6)
         )
     elif ext is None:
-        sig = expected_signals(p, traj.coeffs, T)
-        ext = extrema(np.vstack([sig.pwm, sig.theta, sig.phi]))
+        ext = extrema(signal_rows(p, traj.coeffs, T, limits)[0])
     pwm_max, pwm_min = ext.max_value[:4], ext.min_value[:4]
+    if T > 0.0:  # extrema are over the part after the grace, in its own tau
+        tau0 = min(limits.grace_s / T, GRACE_MAX_TAU)
+        ext = ext._replace(
+            max_tau=tau0 + (1.0 - tau0) * ext.max_tau, min_tau=tau0 + (1.0 - tau0) * ext.min_tau
+        )
     th, th_t = _abs_peak(ext, 4, T)
     ph, ph_t = _abs_peak(ext, 5, T)
     margins = {}
@@ -141,6 +167,7 @@ def certify(
         phi_max_deg=degrees(limits.rho * limits.phi_max_rad),
         gamma=tuple(limits.gamma),
         rho=limits.rho,
+        pwm_reserve=tuple(limits.pwm_reserve),
         **info,
     )
 

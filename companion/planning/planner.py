@@ -8,7 +8,7 @@ extrema of the expected PWM and angle polynomials and a search on t_f.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -22,6 +22,7 @@ from companion.planning.quadrotor import (
     check_hover_feasible,
     closed_form_candidates,
     expected_signals,
+    signal_rows,
 )
 from companion.planning.search import smallest_feasible
 from companion.planning.trajectory import Trajectory, rest_to_rest_trajectory
@@ -29,17 +30,13 @@ from companion.planning.trajectory import Trajectory, rest_to_rest_trajectory
 ZERO_MOVE_M = 1e-9
 REPLAN_XTOL_S = 1e-4  # 0.1 ms of t_f: far below the 5 ms control period
 REPLAN_T_MAX_S = 120.0
+ANGLE_WIDEN = 1.0 + 1e-6  # a widened bound sits just above the start's angle
 
 
 @dataclass(frozen=True)
 class Plan:
     trajectory: Trajectory
     certificate: Certificate
-
-
-def _signal_rows(p: ModelParams, coeffs: np.ndarray, duration_s: float) -> np.ndarray:
-    sig = expected_signals(p, coeffs, duration_s)
-    return np.vstack([sig.pwm, sig.theta, sig.phi])  # PWM 1-4, theta, phi
 
 
 class _Bounds:
@@ -70,7 +67,8 @@ class _Bounds:
 
 def violation(p: ModelParams, limits: Limits, coeffs: np.ndarray, duration_s: float) -> float:
     """Worst excess over every bound of the move (<= 0: feasible), from exact extrema."""
-    return _Bounds(p, limits).worst(extrema(_signal_rows(p, coeffs, duration_s)))[0]
+    rows, _ = signal_rows(p, coeffs, duration_s, limits)
+    return _Bounds(p, limits).worst(extrema(rows))[0]
 
 
 def plan_rest_to_rest(
@@ -85,7 +83,7 @@ def plan_rest_to_rest(
         return Plan(traj, certify(p, limits, traj, "closed-form", "none (no move)"))
     candidates = closed_form_candidates(p, delta, limits)
     best = max(candidates, key=lambda c: c.t_f_s)
-    if abs(delta[2]) < ZERO_MOVE_M:
+    if abs(delta[2]) < ZERO_MOVE_M and not limits.tilt:
         traj = rest_to_rest_trajectory(start, goal, t0_s, best.t_f_s)
         return Plan(traj, certify(p, limits, traj, "closed-form", best.constraint))
     shape = rest_to_rest_trajectory(start, goal, 0.0, 1.0).coeffs
@@ -95,20 +93,29 @@ def plan_rest_to_rest(
 
 
 def plan_from_state(
-    p: ModelParams, t_now_s: float, derivs: np.ndarray, goal_xyz: np.ndarray, limits: Limits
+    p: ModelParams,
+    t_now_s: float,
+    derivs: np.ndarray,
+    goal_xyz: np.ndarray,
+    limits: Limits,
+    widen: bool = False,
 ) -> Plan:
     """Degree-9 move from the current position, velocity, acceleration, jerk and snap
     (``derivs``, shape (5, 3), paper frame) to rest at ``goal_xyz``, in minimum time.
 
     The start of the move is fixed whatever its duration (its angles follow from the
     acceleration, its PWM from acceleration and snap), so a start that already breaks a
-    bound is refused with the reason rather than planned.
+    bound is refused with the reason rather than planned; with ``widen`` a start tilted
+    beyond the angle bound widens it to the start's angle instead (:func:`widen_angles`).
     """
     check_hover_feasible(p, limits)
     initial = np.asarray(derivs, float)
     final = np.zeros((N_BC, 3))
     final[0] = goal_xyz
-    _check_start(p, limits, initial)
+    if widen:
+        limits = widen_angles(p, limits, initial)
+    if limits.grace_s <= 0.0:
+        _check_start(p, limits, initial)
 
     def coeffs(t: float) -> np.ndarray:
         return boundary_coeffs(initial, final, t)
@@ -117,7 +124,7 @@ def plan_from_state(
     last: dict[float, tuple[np.ndarray, Extrema, int, float]] = {}  # the evaluations, by t
 
     def g(t: float) -> float:
-        rows = _signal_rows(p, coeffs(t), t)
+        rows, _ = signal_rows(p, coeffs(t), t, limits)
         ext = extrema(rows)
         value, j, tau = bounds.worst(ext)
         last[t] = (rows, ext, j, tau)
@@ -128,7 +135,7 @@ def plan_from_state(
         # changes only through t, so a forward difference at fixed tau is enough.
         rows, _, j, tau = last[t]
         h = 1e-7 * t
-        ahead = bounds.excess_at(_signal_rows(p, coeffs(t + h), t + h), j, tau)
+        ahead = bounds.excess_at(signal_rows(p, coeffs(t + h), t + h, limits)[0], j, tau)
         return (ahead - bounds.excess_at(rows, j, tau)) / h
 
     delta = final[0] - initial[0]
@@ -138,12 +145,28 @@ def plan_from_state(
     return Plan(traj, certify(p, limits, traj, "moving-state", ext=last[t_f][1]))
 
 
+def widen_angles(p: ModelParams, limits: Limits, initial: np.ndarray) -> Limits:
+    """``limits`` with each angle bound raised to the start's angle where it exceeds it.
+
+    A vehicle that fell behind its reference may already be tilted past the bound at t_r;
+    no reference from that state can respect the bound at its first instant, but one can
+    promise never to tilt further than the vehicle already is.
+    """
+    g, rho = p.gravity_mps2, limits.rho
+    theta0, phi0 = abs(initial[2, 0]) / g, abs(initial[2, 1]) / g  # (43): theta = x''/g
+    return replace(
+        limits,
+        theta_max_rad=max(limits.theta_max_rad, theta0 / rho * ANGLE_WIDEN),
+        phi_max_rad=max(limits.phi_max_rad, phi0 / rho * ANGLE_WIDEN),
+    )
+
+
 def _check_start(p: ModelParams, limits: Limits, initial: np.ndarray) -> None:
     """Refuse a start state whose expected PWM or angles already exceed the bounds."""
     trivial = np.zeros((N_BC + 5, 3))
     for k in range(N_BC):  # a polynomial in t whose derivatives at 0 are the start's
         trivial[k] = initial[k] / float(np.prod(np.arange(1, k + 1)))
-    sig = expected_signals(p, trivial, 1.0)
+    sig = expected_signals(p, trivial, 1.0, limits.tilt)
     pwm0, th0, ph0 = sig.pwm[:, 0], abs(sig.theta[0]), abs(sig.phi[0])
     hi, lo = limits.pwm_hi(p), limits.pwm_lo(p)
     for i in range(4):

@@ -6,11 +6,12 @@ one t_f serves the whole move; yaw is held at zero as in the paper (45)-(46).
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from functools import cache
 from math import sqrt
 
 import numpy as np
+from numpy.polynomial import Polynomial
 from numpy.polynomial import polynomial as P
 
 from companion.errors import InfeasibleError
@@ -30,6 +31,9 @@ S4_AT_EXTREMA = tuple(float(P.polyval(t, S4_COEFFS)) for t in TAU_A6[:1] + TAU_A
 # Appendix B: the pitch/roll extrema (B.2) and their value (B.3) per unit F*(t_f) / (g t_f^2).
 TAU_B2 = (0.5 - sqrt(7) / 14, 0.5 + sqrt(7) / 14)
 C_B3 = 1215 * sqrt(7) / 343
+
+
+GRACE_MAX_TAU = 0.5  # a grace never covers more than half a plan
 
 
 @dataclass(frozen=True)
@@ -106,18 +110,40 @@ def feedforward_wrench(p: ModelParams, derivs: np.ndarray) -> np.ndarray:
 
 @dataclass(frozen=True)
 class Limits:
-    """Bounds of a plan: PWM range scaled by gamma (30) and rho (Section 3.4), angle bounds."""
+    """Bounds of a plan: PWM range scaled by gamma (30) and rho (Section 3.4), angle bounds.
+
+    ``pwm_reserve`` (normalised PWM per motor) is taken off each upper bound and left to
+    the feedback: a plan under these limits promises its feed-forward stays that far
+    below ``rho gamma_i u_max`` (SPEC 3.5, beyond the paper). With ``tilt`` the expected
+    PWM includes the thrust lost to the tilt (:func:`expected_signals`). ``grace_s`` is
+    for a plan that starts where the vehicle is, outside the bounds: it must come inside
+    them within that time and stay there.
+    """
 
     theta_max_rad: float
     phi_max_rad: float
     rho: float = 1.0
     gamma: tuple[float, float, float, float] = (1.0, 1.0, 1.0, 1.0)
+    pwm_reserve: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.0)
+    tilt: bool = False  # count the thrust a tilt costs (36), not only the linear (38)
+    grace_s: float = 0.0  # the bounds hold from this long after the start of the plan on
 
     def pwm_hi(self, p: ModelParams) -> np.ndarray:
-        return self.rho * np.asarray(self.gamma) * p.pwm_max_norm
+        return self.rho * np.asarray(self.gamma) * p.pwm_max_norm - np.asarray(self.pwm_reserve)
 
     def pwm_lo(self, p: ModelParams) -> np.ndarray:
-        return self.rho * np.asarray(self.gamma) * 0.0
+        return np.zeros(4)
+
+
+def reserve_share(p: ModelParams, limits: Limits, share: float) -> Limits:
+    """``limits`` with ``share`` of each motor's post-fault range ``rho gamma_i u_max`` kept
+    for the feedback, but never more than half of what the motor has above hover (so a
+    motor that can still hold hover keeps room to plan with)."""
+    hover = p.hover_pwm_norm
+    top = limits.rho * np.asarray(limits.gamma) * p.pwm_max_norm
+    reserve = np.minimum(share * top, 0.5 * np.maximum(top - hover, 0.0))
+    r = tuple(float(v) for v in reserve)
+    return replace(limits, pwm_reserve=(r[0], r[1], r[2], r[3]))
 
 
 def check_hover_feasible(p: ModelParams, limits: Limits) -> None:
@@ -127,9 +153,14 @@ def check_hover_feasible(p: ModelParams, limits: Limits) -> None:
         if hi <= hover:
             raise InfeasibleError(
                 f"motor {i + 1} with gamma={limits.gamma[i]:.3f} (loss {1 - limits.gamma[i]:.0%}) "
-                f"and rho={limits.rho:g} can deliver at most {hi:.5f} of hover's {hover:.5f}: "
-                "it cannot hold hover"
+                f"and rho={limits.rho:g}{_reserve_note(limits, i)} can deliver at most {hi:.5f} "
+                f"of hover's {hover:.5f}: it cannot hold hover"
             )
+
+
+def _reserve_note(limits: Limits, motor: int) -> str:
+    r = limits.pwm_reserve[motor]
+    return f" less a reserve of {r:.5f}" if r > 0.0 else ""
 
 
 @dataclass(frozen=True)
@@ -184,15 +215,58 @@ def unmixer(p: ModelParams) -> np.ndarray:
     return np.linalg.inv(mixer(p))
 
 
-def expected_signals(p: ModelParams, coeffs: np.ndarray, duration_s: float) -> Signals:
-    """(43)-(44) and the inverse of (37) along a trajectory ``coeffs`` (n, 3) in tau."""
+def expected_signals(
+    p: ModelParams, coeffs: np.ndarray, duration_s: float, tilt: bool = False
+) -> Signals:
+    """(43)-(44) and the inverse of (37) along a trajectory ``coeffs`` (n, 3) in tau.
+
+    With ``tilt`` the thrust is the one (36) needs to hold the vertical acceleration while
+    tilted, ``u_z = m (z'' + g) / (cos theta cos phi)``, the secants to fourth order
+    (:func:`_secant`; 6e-5 short of it at 17 deg of pitch) so that it stays a polynomial;
+    the linear model (38) that the paper plans with takes ``cos = 1``.
+    """
     g, T = p.gravity_mps2, duration_s
     n = coeffs.shape[0]
     acc = coeffs[2:] * (derivative_factors(n, 2) / T**2)[:, None]
     snap = coeffs[4:] * (derivative_factors(n, 4) / T**4)[:, None]
-    wrench = np.zeros((4, n - 2))
-    wrench[0] = p.mass_kg * acc[:, 2]
-    wrench[0, 0] += p.mass_kg * g
+    thrust = p.mass_kg * acc[:, 2]
+    thrust[0] += p.mass_kg * g
+    theta, phi = acc[:, 0] / g, -acc[:, 1] / g
+    if tilt:
+        thrust = P.polymul(thrust, _secant(P.polyadd(P.polymul(theta, theta), P.polymul(phi, phi))))
+    wrench = np.zeros((4, max(thrust.size, n - 2)))
+    wrench[0, : thrust.size] = thrust
     wrench[1, : n - 4] = p.inertia_pitch_kgm2 / g * snap[:, 0]
     wrench[2, : n - 4] = -p.inertia_roll_kgm2 / g * snap[:, 1]
-    return Signals(unmixer(p) @ wrench, acc[:, 0] / g, -acc[:, 1] / g)
+    width = wrench.shape[1]
+    return Signals(unmixer(p) @ wrench, _pad(theta, width), _pad(phi, width))
+
+
+def signal_rows(
+    p: ModelParams, coeffs: np.ndarray, duration_s: float, limits: Limits
+) -> tuple[np.ndarray, float]:
+    """Expected PWM 1-4, theta and phi as rows of polynomials over the part of the plan the
+    bounds apply to, ``tau`` in [tau0, 1] re-expressed on [0, 1]; returns them and tau0."""
+    sig = expected_signals(p, coeffs, duration_s, limits.tilt)
+    rows = np.vstack([sig.pwm, sig.theta, sig.phi])
+    tau0 = min(limits.grace_s / duration_s, GRACE_MAX_TAU) if duration_s > 0.0 else 0.0
+    if tau0 <= 0.0:
+        return rows, 0.0
+    remap = Polynomial([tau0, 1.0 - tau0])
+    out = np.zeros_like(rows)
+    for k, row in enumerate(rows):
+        c = Polynomial(row)(remap).coef
+        out[k, : c.size] = c
+    return out, tau0
+
+
+def _secant(s2: np.ndarray) -> np.ndarray:
+    """``1 + s2/2 + 5 s2^2/24`` for ``s2 = theta^2 + phi^2``: ``sec theta sec phi`` to fourth
+    order (its cross term ``theta^2 phi^2 / 4`` taken as ``5/12``, on the safe side)."""
+    return P.polyadd(P.polyadd([1.0], 0.5 * s2), 5.0 / 24.0 * P.polymul(s2, s2))
+
+
+def _pad(c: np.ndarray, width: int) -> np.ndarray:
+    out = np.zeros(width)
+    out[: c.size] = c
+    return out

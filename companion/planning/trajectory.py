@@ -42,6 +42,19 @@ class Trajectory:
             acc = acc * tau + self._derivs[:, j]
         return acc
 
+    def derivs_many(self, times_s: np.ndarray) -> np.ndarray:
+        """:meth:`derivs` at many times at once: shape (len(times_s), 5, 3)."""
+        times = np.asarray(times_s, float)
+        if self.duration_s <= 0.0:
+            out = np.zeros((times.size, N_BC, 3))
+            out[:, 0] = self.coeffs[0]
+            return out
+        tau = np.clip((times - self.t0_s) / self.duration_s, 0.0, 1.0)
+        acc = np.zeros((times.size, N_BC, 3))
+        for j in range(self._derivs.shape[1] - 1, -1, -1):
+            acc = acc * tau[:, None, None] + self._derivs[:, j]
+        return acc
+
     @property
     def start_xyz(self) -> np.ndarray:
         return self.coeffs[0].copy()

@@ -154,7 +154,8 @@ def test_replay_reproduces_and_reports_a_changed_parameter(
     assert "DIFFERENT: 2 difference(s)" in changed.stdout and "fault detected" in changed.stdout
     slower = qball_ftc("replay", str(log), "--rerun", "--set", "mission.rho=0.85")
     assert slower.returncode == 1
-    assert "t=   5.000 s  events" in slower.stdout and "servo1_raw" in slower.stdout
+    # rho changes the decision at t_r (its bounds) and the move planned at 5 s, so commands.
+    assert "t=   4.440 s  events" in slower.stdout and "servo1_raw" in slower.stdout
 
 
 def test_tlog_export_reads_back_with_pymavlink(sitl_factory: Any, tmp_path: Path) -> None:

@@ -1,0 +1,139 @@
+"""Re-planning, second faults and faults that change, over UDP between the real processes
+(issue 9). Saturation is read from the raw SERVO_OUTPUT_RAW frames a relay saw."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any
+
+import pytest
+from mcap.reader import make_reader
+
+from tests.integration.conftest import ROOT, fly, fly_through_relay
+
+PAPER_LAB = ROOT / "scenarios" / "paper-lab.toml"
+PERIOD_S = 0.005
+TOP_US = 2000  # 0.05 normalised: the PWM limit
+
+
+def saturated_s(
+    commands: list[tuple[int, tuple[int, int, int, int]]], motor: int, after_s: float
+) -> float:
+    """Time the relay saw ``motor`` commanded at its limit from ``after_s`` on."""
+    return PERIOD_S * sum(
+        1 for t_us, pwm in commands if t_us / 1e6 >= after_s and pwm[motor - 1] >= TOP_US
+    )
+
+
+def decisions(log: Path) -> list[dict[str, Any]]:
+    with open(log, "rb") as f:
+        return [
+            json.loads(m.data)
+            for _, _, m in make_reader(f).iter_messages(topics=["/companion/decision"])
+        ]
+
+
+def test_paper_lab_in_the_three_fault_modes(sitl_factory: Any, tmp_path: Path) -> None:
+    runs = {}
+    for mode in ("passive", "ftc", "ftc+replan"):
+        log = tmp_path / f"{mode}.mcap"
+        relay, r, _ = fly_through_relay(
+            sitl_factory,
+            tmp_path,
+            PAPER_LAB,
+            "--mode",
+            mode,
+            "--duration-s",
+            "20",
+            "--record",
+            str(log),
+            name=mode,
+        )
+        assert relay is not None
+        runs[mode] = (relay.commands, r, log)
+    for mode, (commands, r, _) in runs.items():
+        # The paper's Figs. 5 and 7: the damaged motor saturates for most of a second.
+        assert saturated_s(commands, 2, 0.0) > 0.5, mode
+        assert r["saturated_time_s"][1] == pytest.approx(saturated_s(commands, 2, 0.0), abs=0.02)
+    passive, ftc, replan = (runs[m][1] for m in ("passive", "ftc", "ftc+replan"))
+    assert passive["t_r_s"] is None and passive["saturated_after_tr_s"] is None
+    for r, commands in ((ftc, runs["ftc"][0]), (replan, runs["ftc+replan"][0])):
+        assert r["t_r_s"] == pytest.approx(r["diagnosed_at_s"], abs=0.006)
+        after = saturated_s(commands, 2, r["t_r_s"])
+        assert r["saturated_after_tr_s"][1] == pytest.approx(after, abs=0.02) and after > 0.2
+    # The decision counts the feedback: (28) does not "hold with margin 0.0000" any more.
+    said = [d for d in decisions(runs["ftc+replan"][2]) if d["kind"] == "continue"]
+    assert len(said) == 1 and "(28) fails: motor 2 upper" in said[0]["text"]
+    assert replan["replanned"] is False and replan["goal_reached"] is True
+
+
+def fault_scenario(tmp_path: Path, faults: str, duration_s: float, mass_kg: float = 1.4) -> Path:
+    p = tmp_path / "faults.toml"
+    p.write_text(
+        f'name = "f"\nduration_s = {duration_s}\n[vehicle]\nmass_kg = {mass_kg}\n'
+        "[mission]\nstart_ned_m = [0.0, 0.0, -0.5]\ngoal_ned_m = [-1.5, 0.0, -0.5]\n"
+        "start_at_s = 5.0\ntheta_max_deg = 30.0\nphi_max_deg = 30.0\nrho = 0.9\n" + faults
+    )
+    return p
+
+
+def test_a_mid_move_fault_is_replanned_from_the_measured_state(
+    sitl_factory: Any, tmp_path: Path
+) -> None:
+    """1.4 kg, 30 deg, rho 0.9; motor 1 loses 30 % a quarter into the move (t_f 1.744 s)."""
+    sc = fault_scenario(tmp_path, "[[faults]]\nmotor = 1\nloss = 0.3\nat_s = 5.436\n", 20.0)
+    log = tmp_path / "replan.mcap"
+    relay, r, _ = fly_through_relay(
+        sitl_factory, tmp_path, sc, "--mode", "ftc+replan", "--record", str(log), name="r"
+    )
+    relay_ftc, _, _ = fly_through_relay(sitl_factory, tmp_path, sc, "--mode", "ftc", name="f")
+    assert relay is not None and relay_ftc is not None
+    replan = [d for d in decisions(log) if d["kind"] == "replan"]
+    assert len(replan) == 1 and r["replanned"] is True and r["goal_reached"] is True
+    cert = replan[0]["certificate"]
+    # The certificate says what it kept for the feedback and what error it saw at t_r.
+    gamma1 = cert["gamma"][0]
+    assert cert["pwm_reserve"][0] == pytest.approx(0.03 * cert["rho"] * gamma1 * 0.05, rel=1e-6)
+    assert cert["feedback"]["position_error_m"] > 0.0
+    assert min(cert["margins"].values()) >= 0.0
+    # Less time at the damaged motor's limit after t_r than without re-planning.
+    t_r = r["t_r_s"]
+    assert saturated_s(relay.commands, 1, t_r + 0.2) < saturated_s(relay_ftc.commands, 1, t_r + 0.2)
+
+
+def test_a_second_fault_is_diagnosed_and_compensated_too(sitl_factory: Any, tmp_path: Path) -> None:
+    faults = (
+        "[[faults]]\nmotor = 2\nloss = 0.25\nat_s = 2.0\n"
+        "[[faults]]\nmotor = 3\nloss = 0.2\nat_s = 3.5\n"
+    )
+    sc = fault_scenario(tmp_path, faults, 5.0)
+    r = fly(sitl_factory, tmp_path, sc, "--mode", "ftc")
+    first, second = r["diagnoses"][:2]
+    assert set(first["losses"]) == {"2"} and first["losses"]["2"] == pytest.approx(0.25, abs=0.05)
+    assert set(second["losses"]) == {"2", "3"}
+    assert second["losses"]["3"] == pytest.approx(0.2, abs=0.05)
+    assert 3.5 < second["t_detect_s"] < 4.0
+    assert r["detected_at_s"] == first["t_detect_s"]  # the first fault's, as before
+
+
+def test_a_growing_and_an_intermittent_fault_are_followed(
+    sitl_factory: Any, tmp_path: Path
+) -> None:
+    ramp = fault_scenario(
+        tmp_path,
+        '[[faults]]\nmotor = 3\nloss = 0.3\nat_s = 1.0\nprofile = "ramp"\nramp_s = 3.0\n',
+        6.0,
+    )
+    r = fly(sitl_factory, tmp_path, ramp, "--mode", "ftc", name="ramp")
+    losses = [d["losses"].get("3", 0.0) for d in r["diagnoses"]]
+    assert len(losses) >= 2 and losses[0] < 0.2 and losses[-1] > 0.22  # followed, within 0.08
+    blink = fault_scenario(
+        tmp_path,
+        '[[faults]]\nmotor = 4\nloss = 0.3\nat_s = 1.0\nprofile = "intermittent"\n'
+        "period_s = 2.0\nduty = 0.5\n",
+        4.9,
+    )
+    r = fly(sitl_factory, tmp_path, blink, "--mode", "ftc", name="blink")
+    named = [tuple(sorted(d["losses"])) for d in r["diagnoses"]]
+    assert named[:4] == [("4",), (), ("4",), ()]  # on at 1 s, off at 2 s, on at 3 s, off at 4 s
