@@ -19,12 +19,7 @@ from companion.fdd.diagnosis import Diagnoser, Diagnosis, Phase
 from companion.fdd.ukf import Estimate, FaultEstimator
 from companion.mission import Mission
 from companion.model import ModelParams
-from companion.planning.quadrotor import (
-    IZ,
-    feedforward_wrench,
-    mixer,
-    reference_state,
-)
+from companion.planning.quadrotor import IZ, feedforward_wrench, mixer, reference_state
 from companion.scenario import CompanionScenario, Mode
 from companion.wire import quantize
 
@@ -171,10 +166,8 @@ class CompanionCore:
         self.gamma_hat = d.gamma
         self.t_r_s = t_s if self.t_r_s is None else self.t_r_s
         if self.scenario.bumpless:
-            # The feedback has already been fighting the fault; hand over without a jump
-            # (the integrators take the nominal wrench that, compensated, gives the last PWM).
-            target = mixer(self.params) @ (np.asarray(d.gamma) * self._last_pwm)
-            self.controller.retarget(x, x_ref, wrench_ff, target)
+            # The feedback has already been fighting the fault; hand over without a jump.
+            self._hand_over(x, x_ref, wrench_ff)
         gamma = ", ".join(f"{g:.2f}" for g in d.gamma)
         events = [Event(t_s, EventKind.FTC_ON, f"FTC on: gamma_hat {gamma}")]
         if self.mode is not Mode.FTC_REPLAN:
@@ -188,6 +181,13 @@ class CompanionCore:
             )
         events.append(self._decide(t_s, x, x_ref))
         return events
+
+    def _hand_over(self, x: np.ndarray, x_ref: np.ndarray, wrench_ff: np.ndarray) -> None:
+        """Bumpless transfer: the integrators take the nominal wrench that, compensated by
+        the Γ̂ now in force, repeats the last PWM sent."""
+        assert self.gamma_hat is not None
+        target = mixer(self.params) @ (np.asarray(self.gamma_hat) * self._last_pwm)
+        self.controller.retarget(x, x_ref, wrench_ff, target)
 
     def _decide(self, t_s: float, x: np.ndarray, x_ref: np.ndarray) -> Event:
         """(28) with the feedback on the remaining reference; continue or re-plan."""
@@ -220,12 +220,9 @@ class CompanionCore:
             text = f"continue: {dec.reason}, least margin {min(c.margins.values()):.4f} ({assumed})"
             return Event(t_s, EventKind.CONTINUE, text, c)
         mission.replace_from(t_s, dec.segments)
-        if dec.from_measured:
-            # Hand over to the new reference without a jump: the integrators take what the
-            # law needs to repeat the last command from the vehicle's own state.
+        if dec.from_measured and self.scenario.bumpless:  # to the new reference, no jump
             now = mission.reference_at(t_s)
-            target = mixer(p) @ (np.asarray(self.gamma_hat) * self._last_pwm)
-            self.controller.retarget(x, reference_state(p, now), feedforward_wrench(p, now), target)
+            self._hand_over(x, reference_state(p, now), feedforward_wrench(p, now))
         self.replanned = True
         self._t_frep_s = c.t_f_s
         assert dec.strategy is not None and dec.arrival_s is not None
