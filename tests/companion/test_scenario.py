@@ -5,7 +5,7 @@ from pathlib import Path
 import pytest
 
 from companion import scenario
-from companion.decision import Strategy
+from companion.decision import StopKind, Strategy
 from companion.errors import ConfigError
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -16,6 +16,14 @@ def test_shipped_scenarios_parse() -> None:
     assert paper.mission.goal_ned_m == (-1.5, 0.0, -0.5) and paper.mode is scenario.Mode.FTC_REPLAN
     sat = scenario.load(ROOT / "scenarios" / "saturating.toml")
     assert sat.mission.theta_max_deg == 35.0 and sat.mission.rho == 0.9
+    lab = scenario.load(ROOT / "scenarios" / "paper-lab.toml")
+    assert lab.model.mass_kg == 1.6 and lab.mission.theta_max_deg == 15.0
+    assert lab.replan.pwm_reserve == 0.03 and lab.replan.stop is StopKind.LEAST_SNAP
+
+
+def test_replanning_settings() -> None:
+    sc = scenario.parse({"companion": {"pwm_reserve": 0.05, "stop": "damped"}})
+    assert sc.replan.pwm_reserve == 0.05 and sc.replan.stop is StopKind.DAMPED
 
 
 def test_model_defaults_to_vehicle_and_tables_override() -> None:
@@ -52,6 +60,8 @@ def test_model_defaults_to_vehicle_and_tables_override() -> None:
         ({"companion": {"fdd": {"thresh": 1}}}, "[companion.fdd] unknown field 'thresh'"),
         ({"companion": {"lqr": {"q_state": [1, 2]}}}, "[companion.lqr] q_state must be 12"),
         ({"companion": {"bumpless": "yes"}}, "[companion] bumpless must be true or false"),
+        ({"companion": {"pwm_reserve": 1.0}}, "[companion] pwm_reserve must be in [0, 1)"),
+        ({"companion": {"stop": "fast"}}, "[companion] stop must be one of least-snap, damped"),
         ({"model": {"mass_kg": "x"}}, "[model] mass_kg must be a number"),
         ({"duration_s": -1}, "duration_s must be > 0"),
     ],
