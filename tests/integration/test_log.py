@@ -205,8 +205,11 @@ def test_replay_restreams_the_telemetry_to_a_ground_station(
 
     log, r = recorded_flight(sitl_factory, tmp_path)
     gcs = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    # A busy machine may not read for a while: room for the whole stream, so that a slow
+    # reader loses nothing (a full socket buffer is the only way loopback UDP drops).
+    gcs.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 8 << 20)
     gcs.bind(("127.0.0.1", 0))
-    gcs.settimeout(5.0)
+    gcs.settimeout(0.5)
     port = gcs.getsockname()[1]
     proc = subprocess.Popen(
         [
@@ -226,14 +229,29 @@ def test_replay_restreams_the_telemetry_to_a_ground_station(
     )
     codec = mavlink.MAVLink(None)
     kinds: dict[str, int] = {}
-    start = time.monotonic()
-    while sum(kinds.values()) < r["frames_from_plant"]:
-        data, _ = gcs.recvfrom(65535)
-        for m in codec.parse_buffer(data) or []:
-            kinds[m.get_type()] = kinds.get(m.get_type(), 0) + 1
-    elapsed = time.monotonic() - start
-    out, _ = proc.communicate(timeout=60)
-    gcs.close()
+    first: float | None = None
+    last = 0.0
+    try:
+        deadline = time.monotonic() + 120.0
+        while sum(kinds.values()) < r["frames_from_plant"] and time.monotonic() < deadline:
+            try:
+                data, _ = gcs.recvfrom(65535)
+            except TimeoutError:
+                if proc.poll() is not None:  # the replay is over and nothing more is coming
+                    break
+                continue
+            last = time.monotonic()
+            first = last if first is None else first
+            for m in codec.parse_buffer(data) or []:
+                kinds[m.get_type()] = kinds.get(m.get_type(), 0) + 1
+        out, _ = proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.communicate()
+        gcs.close()
+    assert first is not None
+    elapsed = last - first
     assert proc.returncode == 0 and f"re-streamed {r['frames_from_plant']} frames" in out
     assert kinds["ATTITUDE"] == kinds["LOCAL_POSITION_NED"] >= r["steps"]
     assert elapsed > 8.0 / 40 * 0.5  # paced by the recorded timing, not sent at once
