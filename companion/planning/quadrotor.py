@@ -8,10 +8,9 @@ from __future__ import annotations
 
 from dataclasses import dataclass, replace
 from functools import cache
-from math import sqrt
+from math import comb, sqrt
 
 import numpy as np
-from numpy.polynomial import Polynomial
 from numpy.polynomial import polynomial as P
 
 from companion.errors import InfeasibleError
@@ -252,12 +251,21 @@ def signal_rows(
     tau0 = min(limits.grace_s / duration_s, GRACE_MAX_TAU) if duration_s > 0.0 else 0.0
     if tau0 <= 0.0:
         return rows, 0.0
-    remap = Polynomial([tau0, 1.0 - tau0])
-    out = np.zeros_like(rows)
-    for k, row in enumerate(rows):
-        c = Polynomial(row)(remap).coef
-        out[k, : c.size] = c
-    return out, tau0
+    return rows @ _affine_map(rows.shape[1], tau0), tau0
+
+
+def _affine_map(n: int, tau0: float) -> np.ndarray:
+    """(n, n) map of coefficients of q(tau) to those of q(tau0 + (1 - tau0) s):
+    ``M[k, j] = C(k, j) tau0^(k-j) (1 - tau0)^j``."""
+    k = np.arange(n)[:, None]
+    j = np.arange(n)[None, :]
+    binom = np.where(j <= k, _binomials(n), 0.0)
+    return binom * np.power(tau0, np.maximum(k - j, 0)) * np.power(1.0 - tau0, j)
+
+
+@cache
+def _binomials(n: int) -> np.ndarray:
+    return np.array([[comb(k, j) for j in range(n)] for k in range(n)], dtype=float)
 
 
 def _secant(s2: np.ndarray) -> np.ndarray:

@@ -12,10 +12,9 @@ planner's one search. The paper's fixed-omega stop is :mod:`companion.stopping`.
 from __future__ import annotations
 
 from dataclasses import replace
-from math import radians
+from math import factorial, radians
 
 import numpy as np
-from numpy.polynomial import polynomial as P
 
 from companion.errors import InfeasibleError
 from companion.model import ModelParams
@@ -30,13 +29,23 @@ STOP_T_MAX_S = 60.0
 ANGLE_FREE = radians(89.0)  # no angle bound: the PWM bounds alone
 
 
+def _snap_gram(n: int) -> np.ndarray:
+    """``G[i, j] = int_0^1 (tau^i) (tau^j) dtau`` for powers below ``n``."""
+    G = np.zeros((n, n))
+    for i in range(4, n):
+        for j in range(4, n):
+            fi = factorial(i) / factorial(i - 4)
+            fj = factorial(j) / factorial(j - 4)
+            G[i, j] = fi * fj / (i + j - 7)
+    return G
+
+
+_GRAM = _snap_gram(2 * N_BC)
+
+
 def _snap_inner(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """``int_0^1 a''''(tau) b''''(tau) dtau`` per column of two (10, k) coefficient arrays."""
-    out = np.empty(a.shape[1])
-    for k in range(a.shape[1]):
-        prod: np.ndarray = P.polymul(P.polyder(a[:, k], 4), P.polyder(b[:, k], 4))
-        out[k] = P.polyval(1.0, P.polyint(prod))
-    return out
+    """``int_0^1 a(tau) b(tau) dtau`` per column of two (10, k) coefficient arrays."""
+    return np.einsum("ik,ij,jk->k", a, _GRAM, b)
 
 
 def stop_coeffs(initial: np.ndarray, duration_s: float) -> np.ndarray:
