@@ -68,6 +68,7 @@ class Diagnoser:
         self.motors: tuple[int, ...] = ()  # isolated at the latest detection
         self._since_detect = 0
         self.history: list[Diagnosis] = []  # every diagnosis, oldest first
+        self._baseline = np.zeros(4)  # the losses in force, per motor: what a change is from
 
     @property
     def diagnosis(self) -> Diagnosis | None:
@@ -79,14 +80,6 @@ class Diagnoser:
         """When the first fault was detected."""
         return self.history[0].t_detect_s if self.history else self._t_detect_s
 
-    def _baseline(self) -> np.ndarray:
-        base = np.zeros(4)
-        d = self.diagnosis
-        if d is not None:
-            for motor, w in zip(d.motors, d.losses, strict=True):
-                base[motor - 1] = w
-        return base
-
     def update(self, t_s: float, w_hat: np.ndarray, trusted: bool = True) -> Phase | None:
         """Feed one estimate; returns the phase entered at this sample, else None.
 
@@ -96,9 +89,12 @@ class Diagnoser:
         self._window.append(np.array(w_hat, copy=True))
         if self.phase is Phase.DETECTED:
             return self._identify(t_s)
-        moved = np.abs(w_hat - self._baseline())
-        self._above = np.where((moved > self.cfg.threshold) & trusted, self._above + 1, 0)
-        if not np.any(self._above >= self.cfg.persistence_steps):
+        if not trusted:
+            self._above[:] = 0
+            return None
+        moved = np.abs(w_hat - self._baseline)
+        self._above = np.where(moved > self.cfg.threshold, self._above + 1, 0)
+        if self._above.max() < self.cfg.persistence_steps:
             return None
         self.phase = Phase.DETECTED
         self._t_detect_s = t_s
@@ -134,4 +130,7 @@ class Diagnoser:
         )
         self.phase = Phase.DIAGNOSED
         self._above[:] = 0
+        self._baseline = np.zeros(4)
+        for motor in kept:
+            self._baseline[motor - 1] = means[motor - 1]
         return Phase.DIAGNOSED
