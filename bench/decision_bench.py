@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+import tempfile
 import time
 from pathlib import Path
 from typing import Any
@@ -20,15 +21,33 @@ from _inprocess import ROOT, fly
 from companion import core
 from sitl.faults import ScheduledFault
 
+FAST_MOVE = """name = "fast"
+duration_s = 20.0
+[mission]
+start_ned_m = [0.0, 0.0, -0.5]
+goal_ned_m = [-1.5, 0.0, -0.5]
+start_at_s = 5.0
+theta_max_deg = 30.0
+phi_max_deg = 30.0
+rho = 0.9
+"""
 CASES: dict[str, tuple[str, tuple[ScheduledFault, ...] | None]] = {
     "paper-fig8 (continue)": ("paper-fig8", None),
     "saturating, fault in hover (continue on the hover reference)": ("saturating", None),
-    "saturating, motor 1 -30 % a quarter into the move (re-plan)": (
-        "saturating",
+    "30 deg, motor 1 -30 % a quarter into the move (re-plan)": (
+        "fast",
         (ScheduledFault(1, 0.3, 5.436),),
     ),
-    "paper-lab (no feasible re-plan)": ("paper-lab", None),
+    "paper-lab (no re-plan fits)": ("paper-lab", None),
 }
+
+
+def scenario_path(name: str, tmp: Path) -> Path:
+    if name != "fast":
+        return ROOT / "scenarios" / f"{name}.toml"
+    path = tmp / "fast.toml"
+    path.write_text(FAST_MOVE)
+    return path
 
 
 def main() -> int:
@@ -46,8 +65,9 @@ def main() -> int:
             return out
 
         core.CompanionCore._decide = timed  # type: ignore[method-assign]
-        for seed in range(1, args.seeds + 1):
-            fly(ROOT / "scenarios" / f"{scenario}.toml", "ftc+replan", seed, faults, 9.0)
+        with tempfile.TemporaryDirectory() as tmp:
+            for seed in range(1, args.seeds + 1):
+                fly(scenario_path(scenario, Path(tmp)), "ftc+replan", seed, faults, 9.0)
         core.CompanionCore._decide = original  # type: ignore[method-assign]
         times_ms.sort()
         print(

@@ -45,11 +45,9 @@ GOAL_TOL_M = 0.05
 PWM_LIMIT = 0.05 - 1e-9  # at the limit counts as saturated, clipped or not
 
 
-RESERVE: float | None = None  # [companion] pwm_reserve; None: the default
-
-
-def scenario_text(mass: float, theta: float, rho: float) -> str:
-    companion = "" if RESERVE is None else f"[companion]\npwm_reserve = {RESERVE}\n"
+def scenario_text(mass: float, theta: float, rho: float, reserve: float | None) -> str:
+    """The sweep's scenario; ``reserve`` sets ``[companion] pwm_reserve`` (None: default)."""
+    companion = "" if reserve is None else f"[companion]\npwm_reserve = {reserve}\n"
     return (
         f"""name = "sweep"
 duration_s = {DURATION_S}
@@ -75,13 +73,13 @@ def nominal_tf(mass: float, theta: float, rho: float) -> float:
     return plan_rest_to_rest(p, start, goal, lim).certificate.t_f_s
 
 
-def one(case: tuple[str, str, Any, int, float]) -> dict[str, Any]:
-    vehicle, mode, onset, motor, loss = case
+def one(case: tuple[str, str, Any, int, float, float | None]) -> dict[str, Any]:
+    vehicle, mode, onset, motor, loss, reserve = case
     mass, theta, rho = VEHICLES[vehicle]
     t_f = nominal_tf(mass, theta, rho)
     at_s = START_AT_S - 1.0 if onset == "hover" else START_AT_S + float(onset) * t_f
     with tempfile.NamedTemporaryFile("w", suffix=".toml", delete=False) as fh:
-        fh.write(scenario_text(mass, theta, rho))
+        fh.write(scenario_text(mass, theta, rho, reserve))
     goal = np.array([GOAL[0], -GOAL[1], -GOAL[2]])
     sat_after = 0.0
     last_far = 0.0
@@ -130,13 +128,11 @@ def main() -> int:
     ap.add_argument("--plot", type=Path, default=None, help="draw the per-case grid (PNG)")
     ap.add_argument("--pwm-reserve", type=float, default=None, help="override the default")
     args = ap.parse_args()
-    global RESERVE
-    RESERVE = args.pwm_reserve
     if args.from_json:
         rows = json.loads(args.from_json.read_text())
     else:
         cases = [
-            (v, m, o, mo, lo)
+            (v, m, o, mo, lo, args.pwm_reserve)
             for v in VEHICLES
             for m in MODES
             for o in ONSETS

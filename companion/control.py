@@ -131,11 +131,6 @@ class LqrController:
         err = x - x_ref
         self.xi = np.linalg.solve(self.gains.K_i, wrench_ff - self.gains.K_x @ err - wrench)
 
-    def reset(self) -> None:
-        """Empty the integrators: a reference that starts at the measured state has no
-        accumulated error for them to carry."""
-        self.xi = np.zeros(N_INTEGRATORS)
-
     def integrate(self, x: np.ndarray, x_ref: np.ndarray, saturated: bool, dt_s: float) -> None:
         """Advance the integrators one period, unless a motor is saturated (anti-windup)."""
         if not saturated:

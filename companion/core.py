@@ -75,7 +75,6 @@ class CompanionCore:
         self.estimator = FaultEstimator(scenario.model, scenario.ukf)
         self.diagnoser = Diagnoser(scenario.diagnosis)
         self.gamma_hat: tuple[float, float, float, float] | None = None
-        self.t_r_s: float | None = None  # the first t_r
         self.replanned = False
         self._applied: Diagnosis | None = None  # the diagnosis the compensation follows
         self._t_frep_s: float | None = None
@@ -164,7 +163,6 @@ class CompanionCore:
         """t_r: apply the compensation and, in ftc+replan, decide on the reference."""
         self._applied = d
         self.gamma_hat = d.gamma
-        self.t_r_s = t_s if self.t_r_s is None else self.t_r_s
         if self.scenario.bumpless:
             # The feedback has already been fighting the fault; hand over without a jump.
             self._hand_over(x, x_ref, wrench_ff)
@@ -226,11 +224,17 @@ class CompanionCore:
         self.replanned = True
         self._t_frep_s = c.t_f_s
         assert dec.strategy is not None and dec.arrival_s is not None
+        stop = ""
+        if dec.stop is not None:
+            stop = (
+                f"; stop {dec.stop.t_f_s:.2f}s, pitch up to {dec.stop.peak_pitch_deg:.1f} deg "
+                f"(bound {dec.stop.theta_max_deg:.1f})"
+            )
         return Event(
             t_s,
             EventKind.REPLAN,
             f"re-plan ({dec.strategy.value}): {dec.reason} ({assumed}); "
-            f"t_frep {c.t_f_s:.2f}s, arrive at {dec.arrival_s:.2f}s",
+            f"t_frep {c.t_f_s:.2f}s, arrive at {dec.arrival_s:.2f}s{stop}",
             c,
         )
 

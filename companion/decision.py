@@ -9,7 +9,7 @@ with the feed-forward inside the bounds. If it all fits, continue. If not, re-pl
 the original goal from where the vehicle *is* (the measured state), either directly
 (:func:`~companion.planning.planner.plan_from_state`) or the paper's way: a stop, a
 hold, then a rest-to-rest minimum-time plan under (30). The stop is a least-snap
-polynomial that respects the post-fault bounds by construction
+polynomial planned inside the post-fault PWM bounds
 (:mod:`companion.planning.stop`), or the paper's slow critically damped second-order
 reference from the reference state (``stop = "damped"``). ``auto`` takes whichever
 arrives sooner.
@@ -29,7 +29,7 @@ from companion.errors import InfeasibleError
 from companion.model import ModelParams
 from companion.planning.certificate import Certificate, FeedbackCheck, certify
 from companion.planning.planner import Plan, plan_from_state, plan_rest_to_rest
-from companion.planning.quadrotor import Limits, unmixer
+from companion.planning.quadrotor import Limits, feedforward_wrench, unmixer
 from companion.planning.stop import plan_stop
 from companion.planning.trajectory import Trajectory
 from companion.stopping import StoppingReference
@@ -44,7 +44,7 @@ class Strategy(enum.Enum):
 
 
 class StopKind(enum.Enum):
-    LEAST_SNAP = "least-snap"  # from the measured state, inside the bounds by construction
+    LEAST_SNAP = "least-snap"  # from the measured state, planned inside the PWM bounds
     DAMPED = "damped"  # the paper's: fixed natural frequency, damping 1, from the reference
 
 
@@ -86,6 +86,7 @@ class Decision:
     arrival_s: float | None
     strategy: Strategy | None
     from_measured: bool = False  # the new reference starts at the measured state
+    stop: Certificate | None = None  # the least-snap stop's, when the paper's way is taken
 
 
 def remaining(traj: Trajectory, t_r_s: float) -> Trajectory:
@@ -118,7 +119,9 @@ def check_with_feedback(p: ModelParams, sit: Situation, post: Limits) -> Certifi
     cert = check_remaining(p, active, sit.t_r_s, post)
     fc = sit.forecast
     times = sit.t_r_s + fc.dt_s * np.arange(fc.pwm.shape[0])
-    total = _wrenches(p, sit.reference_many(times), post.tilt) @ unmixer(p).T + fc.pwm
+    # The forecast starts from the command sent at t_r, which already pays what the real tilt
+    # costs; the tilt is counted on the feed-forward alone (the exact check above).
+    total = _wrenches(p, sit.reference_many(times)) @ unmixer(p).T + fc.pwm
     peak, low = total.max(axis=0), total.min(axis=0)
     hi, lo = post.pwm_hi(p), post.pwm_lo(p)
     margins = dict(cert.margins)
@@ -137,17 +140,10 @@ def check_with_feedback(p: ModelParams, sit: Situation, post: Limits) -> Certifi
     return replace(cert, margins=margins, feedback=check)
 
 
-def _wrenches(p: ModelParams, derivs: np.ndarray, tilt: bool) -> np.ndarray:
-    """The feed-forward (44) at many samples (n, 5, 3) -> (n, 4); with ``tilt`` the thrust
-    (36) needs while tilted."""
-    g = p.gravity_mps2
-    w = np.zeros((derivs.shape[0], 4))
-    w[:, 0] = p.mass_kg * (derivs[:, 2, 2] + g)
-    w[:, 1] = p.inertia_pitch_kgm2 * derivs[:, 4, 0] / g
-    w[:, 2] = -p.inertia_roll_kgm2 * derivs[:, 4, 1] / g
-    if tilt:
-        w[:, 0] /= np.cos(derivs[:, 2, 0] / g) * np.cos(derivs[:, 2, 1] / g)
-    return w
+def _wrenches(p: ModelParams, derivs: np.ndarray) -> np.ndarray:
+    """:func:`~companion.planning.quadrotor.feedforward_wrench` (44) at many samples:
+    (n, 5, 3) -> (n, 4)."""
+    return np.array([feedforward_wrench(p, d) for d in derivs])
 
 
 def holds(cert: Certificate) -> bool:
@@ -180,9 +176,10 @@ def decide(
         else:
             seg = (Segment(t_r, plan.trajectory),)
             options.append((plan.trajectory.t_end_s, Strategy.DIRECT, seg, plan))
+    stop_cert: Certificate | None = None
     if cfg.strategy in (Strategy.AUTO, Strategy.PAPER):
         try:
-            arrival, segments, plan = _paper_way(p, cfg, sit, goal_xyz, post)
+            arrival, segments, plan, stop_cert = _paper_way(p, cfg, sit, goal_xyz, post)
         except InfeasibleError as exc:
             failures.append(f"paper: {exc}")
         else:
@@ -192,21 +189,26 @@ def decide(
     arrival, strategy, segments, plan = min(options, key=lambda o: o[0])
     new = replace(plan.certificate, feedback=cert.feedback)
     from_measured = strategy is Strategy.DIRECT or cfg.stop is StopKind.LEAST_SNAP
-    return Decision(True, why, segments, new, arrival, strategy, from_measured)
+    stop = stop_cert if strategy is Strategy.PAPER else None
+    return Decision(True, why, segments, new, arrival, strategy, from_measured, stop)
 
 
 def _paper_way(
     p: ModelParams, cfg: ReplanConfig, sit: Situation, goal_xyz: np.ndarray, post: Limits
-) -> tuple[float, tuple[Segment, ...], Plan]:
-    """A stop, ``hold_s`` at rest, then the rest-to-rest plan under (30)."""
+) -> tuple[float, tuple[Segment, ...], Plan, Certificate | None]:
+    """A stop, ``hold_s`` at rest, then the rest-to-rest plan under (30); the arrival, the
+    segments, the plan and the least-snap stop's certificate (None for the damped stop)."""
     t_r = sit.t_r_s
     stop: Trajectory | StoppingReference
+    stop_cert = None
     if cfg.stop is StopKind.LEAST_SNAP:
-        stop = plan_stop(p, t_r, sit.measured, post).trajectory
+        stop_plan = plan_stop(p, t_r, sit.measured, post)
+        stop, stop_cert = stop_plan.trajectory, stop_plan.certificate
         rest, t_r2 = stop.goal_xyz, stop.t_end_s + cfg.hold_s
     else:
         now = sit.reference_now
         stop = StoppingReference(t_r, now[0].copy(), now[1].copy(), cfg.stop_omega_radps)
         rest, t_r2 = stop.rest_xyz, t_r + stop.settle_s() + cfg.hold_s
     plan = plan_rest_to_rest(p, rest, goal_xyz, replace(post, grace_s=0.0), t_r2)
-    return plan.trajectory.t_end_s, (Segment(t_r, stop), Segment(t_r2, plan.trajectory)), plan
+    segments = (Segment(t_r, stop), Segment(t_r2, plan.trajectory))
+    return plan.trajectory.t_end_s, segments, plan, stop_cert

@@ -24,6 +24,7 @@ FAULT_ONSET = 1e-6
 class Metrics:
     start_at_s: float
     dt_s: float
+    pwm_max_norm: float
     steps: int = 0
     peak_pwm: np.ndarray = field(default_factory=lambda: np.zeros(4))
     saturated_s: np.ndarray = field(default_factory=lambda: np.zeros(4))
@@ -41,11 +42,12 @@ class Metrics:
     def add(self, out: StepOutput, x: np.ndarray, goal_xyz: np.ndarray) -> None:
         self.steps += 1
         self.peak_pwm = np.maximum(self.peak_pwm, out.pwm_norm)
-        self.saturated_s += self.dt_s * out.saturated
+        at_limit = out.saturated | (out.pwm_norm >= self.pwm_max_norm)  # clipped or not
+        self.saturated_s += self.dt_s * at_limit
         if out.gamma_hat is not None and self.t_r_s is None:
             self.t_r_s = out.t_s
         if self.t_r_s is not None:
-            self.saturated_after_tr_s += self.dt_s * out.saturated
+            self.saturated_after_tr_s += self.dt_s * at_limit
         pos = x[[IX, IY, IZ]]
         if out.t_s >= self.start_at_s:
             err = float(np.linalg.norm(pos - out.reference[0]))

@@ -60,7 +60,9 @@ class Session:
 
         self.assembler = StateAssembler()
         sc = self.core.scenario
-        self.metrics = Metrics(sc.mission.start_at_s, sc.model.control_period_s)
+        self.metrics = Metrics(
+            sc.mission.start_at_s, sc.model.control_period_s, sc.model.pwm_max_norm
+        )
         self._last_heartbeat = -HEARTBEAT_S
         self._t_ms = 0
         self.frames = {"plant_rx": 0, "plant_tx": 0}
@@ -131,13 +133,12 @@ class Session:
 
     def _diagnosis_fields(self) -> dict[str, Any]:
         history = self.core.diagnoser.history
-        first = history[0] if history else None
-        named = next((h for h in reversed(history) if h.motors), None)  # latest naming a motor
+        first = history[0] if history else None  # the first fault's; the rest in "diagnoses"
         return {
             "detected_at_s": self.core.diagnoser.t_detect_s,
             "diagnosed_at_s": first.t_diagnose_s if first else None,
-            "diagnosed_motor": named.motors[0] if named else None,
-            "loss_estimate": named.losses[0] if named else None,
+            "diagnosed_motor": first.motors[0] if first and first.motors else None,
+            "loss_estimate": first.losses[0] if first and first.motors else None,
             "diagnoses": [
                 {
                     "t_detect_s": h.t_detect_s,

@@ -10,7 +10,7 @@ import numpy as np
 
 from companion.model import ModelParams
 from companion.planning.extrema import Extrema, extrema
-from companion.planning.quadrotor import GRACE_MAX_TAU, Limits, signal_rows
+from companion.planning.quadrotor import Limits, grace_tau, signal_rows
 from companion.planning.trajectory import Trajectory
 
 MARGIN_ROUNDOFF = 1e-9  # a binding bound's margin is zero up to the search tolerance
@@ -63,7 +63,10 @@ class Certificate:
     gamma: tuple[float, ...]
     rho: float
     pwm_reserve: tuple[float, ...] = (0.0, 0.0, 0.0, 0.0)  # kept for the feedback (SPEC 3.5)
-    feedback: FeedbackCheck | None = None  # what the decision assumed the feedback needs
+    grace_s: float = 0.0  # the bounds (and so the peaks and margins) hold from here on
+    # The tracking error and feedback the decision counted at t_r: for a re-plan, those of
+    # the reference it gave up (the new one starts at the measured state).
+    feedback: FeedbackCheck | None = None
 
     def to_json(self) -> dict[str, Any]:
         return asdict(self)
@@ -109,10 +112,10 @@ def margins_and_peaks(
             np.r_[np.full(4, hover), 0, 0], np.zeros(6), np.r_[np.full(4, hover), 0, 0], np.zeros(6)
         )
     elif ext is None:
-        ext = extrema(signal_rows(p, traj.coeffs, T, limits)[0])
+        ext = extrema(signal_rows(p, traj.coeffs, T, limits))
     pwm_max, pwm_min = ext.max_value[:4], ext.min_value[:4]
     if T > 0.0:  # extrema are over the part after the grace, in its own tau
-        tau0 = min(limits.grace_s / T, GRACE_MAX_TAU)
+        tau0 = grace_tau(limits, T)
         ext = ext._replace(
             max_tau=tau0 + (1.0 - tau0) * ext.max_tau, min_tau=tau0 + (1.0 - tau0) * ext.min_tau
         )
@@ -168,6 +171,7 @@ def certify(
         gamma=tuple(limits.gamma),
         rho=limits.rho,
         pwm_reserve=tuple(limits.pwm_reserve),
+        grace_s=limits.grace_s,
         **info,
     )
 

@@ -67,7 +67,7 @@ class _Bounds:
 
 def violation(p: ModelParams, limits: Limits, coeffs: np.ndarray, duration_s: float) -> float:
     """Worst excess over every bound of the move (<= 0: feasible), from exact extrema."""
-    rows, _ = signal_rows(p, coeffs, duration_s, limits)
+    rows = signal_rows(p, coeffs, duration_s, limits)
     return _Bounds(p, limits).worst(extrema(rows))[0]
 
 
@@ -124,7 +124,7 @@ def plan_from_state(
     last: dict[float, tuple[np.ndarray, Extrema, int, float]] = {}  # the evaluations, by t
 
     def g(t: float) -> float:
-        rows, _ = signal_rows(p, coeffs(t), t, limits)
+        rows = signal_rows(p, coeffs(t), t, limits)
         ext = extrema(rows)
         value, j, tau = bounds.worst(ext)
         last[t] = (rows, ext, j, tau)
@@ -135,7 +135,7 @@ def plan_from_state(
         # changes only through t, so a forward difference at fixed tau is enough.
         rows, _, j, tau = last[t]
         h = 1e-7 * t
-        ahead = bounds.excess_at(signal_rows(p, coeffs(t + h), t + h, limits)[0], j, tau)
+        ahead = bounds.excess_at(signal_rows(p, coeffs(t + h), t + h, limits), j, tau)
         return (ahead - bounds.excess_at(rows, j, tau)) / h
 
     delta = final[0] - initial[0]
@@ -150,7 +150,8 @@ def widen_angles(p: ModelParams, limits: Limits, initial: np.ndarray) -> Limits:
 
     A vehicle that fell behind its reference may already be tilted past the bound at t_r;
     no reference from that state can respect the bound at its first instant, but one can
-    promise never to tilt further than the vehicle already is.
+    promise not to tilt further than the vehicle already is (after the plan's grace, if it
+    has one, like every bound).
     """
     g, rho = p.gravity_mps2, limits.rho
     theta0, phi0 = abs(initial[2, 0]) / g, abs(initial[2, 1]) / g  # (43): theta = x''/g

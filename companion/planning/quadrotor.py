@@ -243,15 +243,20 @@ def expected_signals(
 
 def signal_rows(
     p: ModelParams, coeffs: np.ndarray, duration_s: float, limits: Limits
-) -> tuple[np.ndarray, float]:
+) -> np.ndarray:
     """Expected PWM 1-4, theta and phi as rows of polynomials over the part of the plan the
-    bounds apply to, ``tau`` in [tau0, 1] re-expressed on [0, 1]; returns them and tau0."""
+    bounds apply to: ``tau`` in [tau0, 1] (:func:`grace_tau`) re-expressed on [0, 1]."""
     sig = expected_signals(p, coeffs, duration_s, limits.tilt)
     rows = np.vstack([sig.pwm, sig.theta, sig.phi])
-    tau0 = min(limits.grace_s / duration_s, GRACE_MAX_TAU) if duration_s > 0.0 else 0.0
+    tau0 = grace_tau(limits, duration_s)
     if tau0 <= 0.0:
-        return rows, 0.0
-    return rows @ _affine_map(rows.shape[1], tau0), tau0
+        return rows
+    return rows @ _affine_map(rows.shape[1], tau0)
+
+
+def grace_tau(limits: Limits, duration_s: float) -> float:
+    """The share of a plan of ``duration_s`` that its grace covers (at most half)."""
+    return min(limits.grace_s / duration_s, GRACE_MAX_TAU) if duration_s > 0.0 else 0.0
 
 
 def _affine_map(n: int, tau0: float) -> np.ndarray:

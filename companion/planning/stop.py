@@ -1,4 +1,4 @@
-"""A stop that respects the post-fault bounds by construction (SPEC 3.5, beyond the paper).
+"""A stop planned inside the post-fault PWM bounds (SPEC 3.5, beyond the paper).
 
 From the measured flat state (position, velocity, acceleration, jerk and snap) to rest,
 by one degree-9 polynomial per axis. For a duration T the rest point is free; it is
@@ -6,7 +6,10 @@ the one that minimises the snap energy ``int_0^1 (q''''(tau))^2 dtau`` (closed f
 the polynomial is affine in the rest point), so the stop uses as little of the motors'
 torque authority as it can. T is the shortest duration whose exact extrema of expected
 PWM and angles pass the bounds: the smallest t with ``violation(t) <= 0``, found by the
-planner's one search. The paper's fixed-omega stop is :mod:`companion.stopping`.
+planner's one search. The PWM bounds always hold (after the grace of ``limits``); the
+angle bound is widened to the start's angle, and given up (the certificate says what the
+stop reaches) only if the start's pitch or roll rate makes even that impossible. The
+paper's fixed-omega stop is :mod:`companion.stopping`.
 """
 
 from __future__ import annotations
@@ -30,7 +33,8 @@ ANGLE_FREE = radians(89.0)  # no angle bound: the PWM bounds alone
 
 
 def _snap_gram(n: int) -> np.ndarray:
-    """``G[i, j] = int_0^1 (tau^i) (tau^j) dtau`` for powers below ``n``."""
+    """Gram matrix of the monomials' fourth derivatives on [0, 1]:
+    ``G[i, j] = int_0^1 d4(tau^i) d4(tau^j) dtau`` for the powers below ``n``."""
     G = np.zeros((n, n))
     for i in range(4, n):
         for j in range(4, n):
@@ -44,7 +48,8 @@ _GRAM = _snap_gram(2 * N_BC)
 
 
 def _snap_inner(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """``int_0^1 a(tau) b(tau) dtau`` per column of two (10, k) coefficient arrays."""
+    """Inner product of fourth derivatives, ``int_0^1 d4a(tau) d4b(tau) dtau``, per column
+    of two (10, k) coefficient arrays (``d4`` the fourth derivative in tau)."""
     return np.einsum("ik,ij,jk->k", a, _GRAM, b)
 
 

@@ -158,6 +158,30 @@ def test_stopping_reference() -> None:
     )
 
 
+def test_forecast_matches_the_controller_stepped_on_the_linear_model() -> None:
+    """The forecast against the controller itself: LqrController's own law and integrators,
+    Euler-stepped on (39) at 0.1 ms, with the feed-forward cancelling the reference."""
+    from companion.control import LqrController
+    from companion.planning.quadrotor import linear_model
+
+    err = np.zeros(N_STATES)
+    err[[0, 4, 6, 1, 10]] = (0.05, -0.03, 0.02, 0.1, 0.2)
+    xi = np.array([0.01, -0.02, 0.0, 0.03])
+    fc = forecast_feedback(P, GAINS, err, xi, 1.0, 0.01)
+    m = linear_model(P)
+    ctl = LqrController(P, GAINS, xi.copy())
+    e, dt, out = err.copy(), 1e-4, []
+    zero = np.zeros(N_STATES)
+    for k in range(10001):
+        terms = ctl.nominal(e, zero, np.zeros(4))
+        if k % 100 == 0:
+            out.append(terms.pwm_nom)
+        e = e + dt * (m.A @ e + m.B @ terms.wrench_fb)
+        ctl.integrate(e, zero, False, dt)
+    np.testing.assert_allclose(fc.pwm, np.array(out), atol=2e-5)
+    assert np.abs(fc.pwm).max() > 1e-3  # the check is not between two zeros
+
+
 def test_forecast_matches_a_python_control_simulation() -> None:
     """The forecast's closed loop against python-control's own simulation of the LQR loop
     on (39) with integrators (an independent construction of the same system)."""

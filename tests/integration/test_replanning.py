@@ -62,7 +62,8 @@ def test_paper_lab_in_the_three_fault_modes(sitl_factory: Any, tmp_path: Path) -
         assert r["t_r_s"] == pytest.approx(r["diagnosed_at_s"], abs=0.006)
         after = saturated_s(commands, 2, r["t_r_s"])
         assert r["saturated_after_tr_s"][1] == pytest.approx(after, abs=0.02) and after > 0.2
-    # The decision counts the feedback: (28) does not "hold with margin 0.0000" any more.
+    # With the reserve, the tilt and the feedback counted, (28) no longer "holds with margin
+    # 0.0000" as it did on the feed-forward alone.
     said = [d for d in decisions(runs["ftc+replan"][2]) if d["kind"] == "continue"]
     assert len(said) == 1 and "(28) fails: motor 2 upper" in said[0]["text"]
     assert replan["replanned"] is False and replan["goal_reached"] is True
@@ -92,6 +93,12 @@ def test_a_mid_move_fault_is_replanned_from_the_measured_state(
     replan = [d for d in decisions(log) if d["kind"] == "replan"]
     assert len(replan) == 1 and r["replanned"] is True and r["goal_reached"] is True
     cert = replan[0]["certificate"]
+    # From the vehicle's state: directly (the plan has the grace) or the paper's way (the
+    # least-snap stop from the vehicle's state has it, and the event says what it keeps).
+    if "(paper)" in replan[0]["text"]:
+        assert "; stop " in replan[0]["text"] and cert["grace_s"] == 0.0
+    else:
+        assert cert["grace_s"] == pytest.approx(0.2)
     # The certificate says what it kept for the feedback and what error it saw at t_r.
     gamma1 = cert["gamma"][0]
     assert cert["pwm_reserve"][0] == pytest.approx(0.03 * cert["rho"] * gamma1 * 0.05, rel=1e-6)
@@ -108,7 +115,15 @@ def test_a_second_fault_is_diagnosed_and_compensated_too(sitl_factory: Any, tmp_
         "[[faults]]\nmotor = 3\nloss = 0.2\nat_s = 3.5\n"
     )
     sc = fault_scenario(tmp_path, faults, 5.0)
-    r = fly(sitl_factory, tmp_path, sc, "--mode", "ftc")
+    log = tmp_path / "two.mcap"
+    r = fly(sitl_factory, tmp_path, sc, "--mode", "ftc", "--record", str(log))
+    # The compensation follows: Γ̂ for motor 2 first, then for motors 2 and 3.
+    ftc_on = [d["text"] for d in decisions(log) if d["kind"] == "ftc_on"]
+    assert len(ftc_on) == 2
+    g1 = [float(v) for v in ftc_on[0].split("gamma_hat ")[1].split(", ")]
+    g2 = [float(v) for v in ftc_on[1].split("gamma_hat ")[1].split(", ")]
+    assert g1[1] == pytest.approx(0.75, abs=0.05) and g1[2] == 1.0
+    assert g2[1] == pytest.approx(0.75, abs=0.05) and g2[2] == pytest.approx(0.8, abs=0.05)
     first, second = r["diagnoses"][:2]
     assert set(first["losses"]) == {"2"} and first["losses"]["2"] == pytest.approx(0.25, abs=0.05)
     assert set(second["losses"]) == {"2", "3"}
