@@ -53,4 +53,11 @@ class ModelParams:
                     f"[{where}] {key} must be a positive finite number, got {value!r}"
                 )
             values[key] = float(value)
+        period_ms = values.get("control_period_s", cls.control_period_s) * 1000
+        if abs(period_ms - round(period_ms)) > 1e-9:
+            # Plant messages carry time_boot_ms: a period must be whole milliseconds.
+            raise ConfigError(
+                f"[{where}] control_period_s must be a whole number of milliseconds, "
+                f"got {values['control_period_s']!r}"
+            )
         return cls(**values)

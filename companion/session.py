@@ -65,6 +65,7 @@ class Session:
         )
         self._last_heartbeat = -HEARTBEAT_S
         self._t_ms = 0
+        self._step_ms = round(sc.model.control_period_s * 1000)  # one lockstep answer each
         self.frames = {"plant_rx": 0, "plant_tx": 0}
         self.last_summary: dict[str, Any] | None = None
         self._latency_ns: list[int] = []  # state in hand -> command sent, per period
@@ -108,7 +109,7 @@ class Session:
                 self.recorder.end_step()
             self._latency_ns.append(time.perf_counter_ns() - t_in)
             step += 1
-            t_ms, x = self._await_state(t_ms + 5 if self.lockstep else None, frame)
+            t_ms, x = self._await_state(t_ms + self._step_ms if self.lockstep else None, frame)
         summary = self.metrics.summary(t_ms / 1000.0)
         plan = self.core.mission.plan
         summary.update(

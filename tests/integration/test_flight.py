@@ -157,3 +157,23 @@ def test_lost_answers_are_recovered_without_stepping_twice(
     assert f"duplicate_cmd={r['resends']}" in plant.stderr
     unique = list(dict.fromkeys(lossy.commands))
     assert unique == clean.commands  # same commands, in order, as without losses
+
+
+def test_a_10_ms_control_period_is_flown_at_that_period(sitl_factory: Any, tmp_path: Path) -> None:
+    """The period comes from the scenario on both sides (it once was 5 ms in the companion)."""
+    sc = tmp_path / "slow.toml"
+    sc.write_text(
+        'name = "slow"\nduration_s = 4.0\n[vehicle]\ncontrol_period_s = 0.01\n'
+        "[mission]\ngoal_ned_m = [0.3, 0.0, -0.5]\nstart_at_s = 1.0\n"
+    )
+    r = fly(sitl_factory, tmp_path, sc, "--mode", "nominal")
+    assert r["steps"] == 400 and r["resends"] == 0
+    assert r["goal_reached"] is True and r["final_error_m"] < 0.02
+
+
+def test_a_period_that_is_not_whole_milliseconds_is_refused(tmp_path: Path) -> None:
+    from companion import scenario
+    from companion.errors import ConfigError
+
+    with pytest.raises(ConfigError, match="control_period_s must be a whole number of milli"):
+        scenario.parse({"model": {"control_period_s": 0.0025}})
