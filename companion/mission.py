@@ -85,7 +85,9 @@ class Mission:
     def reference(self, t_s: float) -> tuple[np.ndarray, list[Event]]:
         """Flat-output derivatives (5, 3) to track at ``t_s``, and any event this started."""
         events: list[Event] = []
-        if self.pending and t_s >= self.spec.start_at_s:
+        if self.pending and t_s >= self.spec.start_at_s and self._at_rest(t_s):
+            # (a re-plan after a fault in hover may still be bringing the vehicle back: the
+            # move starts once that reference has come to rest)
             self.pending = False
             try:
                 plan = self._plan_from_reference(t_s, self.goal_xyz)
@@ -100,6 +102,9 @@ class Mission:
     def target_xyz(self) -> np.ndarray:
         """Where the vehicle is meant to be at rest next: the start before the move."""
         return self.start_xyz if self.pending else self.goal_xyz
+
+    def _at_rest(self, t_s: float) -> bool:
+        return bool(np.max(np.abs(self.reference_at(t_s)[1:])) < AT_REST)
 
     def _plan_from_reference(self, t_s: float, goal: np.ndarray) -> Plan:
         """From the reference in force at ``t_s``: rest to rest, or from its moving state."""

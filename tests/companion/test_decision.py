@@ -220,3 +220,23 @@ def test_references_sampled_at_many_times_match_one_at_a_time() -> None:
     mission.replace_from(6.0, (dataclasses.replace(mission.segments[-1], t0_s=6.5),))
     many = mission.reference_many(times)
     np.testing.assert_allclose(many, np.array([mission.reference_at(t) for t in times]))
+
+
+def test_the_move_waits_for_a_recovery_reference_to_come_to_rest() -> None:
+    """A re-plan after a fault in hover may still be moving at start_at_s; the move then
+    starts when it has come to rest (it used to be refused from the moving state)."""
+    from companion.decision import Segment
+    from companion.mission import Mission
+    from companion.scenario import MissionSpec
+
+    mission = Mission(P, MissionSpec(start_at_s=5.0))
+    hover = mission.start_xyz
+    back = plan_rest_to_rest(
+        P, hover + np.array([0.2, 0.0, -0.05]), hover, Limits(radians(15), radians(15)), 4.5
+    )
+    mission.replace_from(4.5, (Segment(4.5, back.trajectory),))
+    _, events = mission.reference(5.0)
+    assert mission.pending and not events
+    _, events = mission.reference(back.trajectory.t_end_s + 0.005)
+    assert not mission.pending and [e.kind.value for e in events] == ["plan"]
+    np.testing.assert_allclose(mission.plan.trajectory.start_xyz, hover, atol=1e-12)
