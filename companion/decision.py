@@ -22,14 +22,13 @@ from collections.abc import Callable
 from dataclasses import dataclass, replace
 
 import numpy as np
-from numpy.polynomial import Polynomial
 
 from companion.control import FeedbackForecast
 from companion.errors import InfeasibleError
 from companion.model import ModelParams
 from companion.planning.certificate import Certificate, FeedbackCheck, certify
 from companion.planning.planner import Plan, plan_from_state, plan_rest_to_rest
-from companion.planning.quadrotor import Limits, feedforward_wrench, unmixer
+from companion.planning.quadrotor import Limits, affine_map, feedforward_wrench, unmixer
 from companion.planning.stop import plan_stop
 from companion.planning.trajectory import Trajectory
 from companion.stopping import StoppingReference
@@ -95,11 +94,7 @@ def remaining(traj: Trajectory, t_r_s: float) -> Trajectory:
         end = traj.goal_xyz if traj.duration_s > 0 else traj.coeffs[0]
         return Trajectory(t_r_s, 0.0, np.array([end]))
     tau_r = max((t_r_s - traj.t0_s) / traj.duration_s, 0.0)
-    remap = Polynomial([tau_r, 1.0 - tau_r])
-    coeffs = np.zeros_like(traj.coeffs)
-    for k in range(3):
-        c = Polynomial(traj.coeffs[:, k])(remap).coef  # trailing zeros are trimmed
-        coeffs[: c.size, k] = c
+    coeffs = affine_map(traj.coeffs.shape[0], tau_r).T @ traj.coeffs
     t0 = max(t_r_s, traj.t0_s)
     return Trajectory(t0, traj.t_end_s - t0, coeffs)
 

@@ -251,7 +251,7 @@ def signal_rows(
     tau0 = grace_tau(limits, duration_s)
     if tau0 <= 0.0:
         return rows
-    return rows @ _affine_map(rows.shape[1], tau0)
+    return rows @ affine_map(rows.shape[1], tau0)
 
 
 def grace_tau(limits: Limits, duration_s: float) -> float:
@@ -259,7 +259,7 @@ def grace_tau(limits: Limits, duration_s: float) -> float:
     return min(limits.grace_s / duration_s, GRACE_MAX_TAU) if duration_s > 0.0 else 0.0
 
 
-def _affine_map(n: int, tau0: float) -> np.ndarray:
+def affine_map(n: int, tau0: float) -> np.ndarray:
     """(n, n) map of coefficients of q(tau) to those of q(tau0 + (1 - tau0) s):
     ``M[k, j] = C(k, j) tau0^(k-j) (1 - tau0)^j``."""
     k = np.arange(n)[:, None]
