@@ -9,7 +9,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from companion.run_command import pin
+from companion.cli.run import pin
 
 
 def flight(
@@ -40,7 +40,7 @@ def flight(
         [
             sys.executable,
             "-m",
-            "companion.companion_cli",
+            "companion.cli.companion",
             "--plant",
             f"udpout:127.0.0.1:{port}",
             "--scenario",

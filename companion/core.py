@@ -20,8 +20,8 @@ from companion.fdd.ukf import Estimate, FaultEstimator
 from companion.mission import Mission
 from companion.model import ModelParams
 from companion.planning.quadrotor import IZ, feedforward_wrench, mixer, reference_state
+from companion.pwm import quantize
 from companion.scenario import CompanionScenario, Mode
-from companion.wire import quantize
 
 COMPENSATING = (Mode.FTC, Mode.FTC_REPLAN)
 

@@ -16,13 +16,13 @@ from typing import Any
 import numpy as np
 
 from companion.core import CompanionCore, StepOutput
-from companion.gcs import GroundStation
-from companion.link import Link
-from companion.mav import mavlink, new_codec, parse_datagram
-from companion.metrics import Metrics
-from companion.recorder import Recorder
-from companion.recording import record_step
-from companion.wire import pwm_norm_to_us
+from companion.link.codec import mavlink, new_codec, parse_datagram
+from companion.link.ground_station import GroundStation
+from companion.link.udp import Link
+from companion.log.record import record_step
+from companion.log.scoring import Metrics
+from companion.log.writer import Recorder
+from companion.pwm import pwm_norm_to_us
 
 RESEND_S = 0.05
 MAX_RESENDS = 200  # 10 s without an answer: the plant is gone
@@ -56,7 +56,7 @@ class Session:
 
     def __post_init__(self) -> None:
         self.codec = new_codec()
-        from companion.telemetry import StateAssembler
+        from companion.link.telemetry import StateAssembler
 
         self.assembler = StateAssembler()
         sc = self.core.scenario

@@ -9,7 +9,10 @@ import pytest
 
 def qball_ftc(*args: str) -> subprocess.CompletedProcess[str]:
     return subprocess.run(
-        [sys.executable, "-m", "companion.cli", *args], capture_output=True, text=True, timeout=60
+        [sys.executable, "-m", "companion.cli.main", *args],
+        capture_output=True,
+        text=True,
+        timeout=60,
     )
 
 

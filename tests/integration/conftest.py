@@ -90,13 +90,13 @@ class Client:
 
 
 def companion(plant_port: int, result: Path, *args: str) -> subprocess.Popen[str]:
-    """``python -m companion.companion_cli`` against a plant port, writing its result JSON."""
+    """``python -m companion.cli.companion`` against a plant port, writing its result JSON."""
     env = dict(os.environ, PYTHONUNBUFFERED="1")
     return subprocess.Popen(
         [
             sys.executable,
             "-m",
-            "companion.companion_cli",
+            "companion.cli.companion",
             "--plant",
             f"udpout:127.0.0.1:{plant_port}",
             "--result",

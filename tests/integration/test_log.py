@@ -14,7 +14,7 @@ from typing import Any
 import pytest
 from mcap.reader import make_reader
 
-from companion.logs import recover
+from companion.log.reader import recover
 from tests.integration.conftest import ROOT, fly
 
 os.environ["MAVLINK20"] = "1"
@@ -45,7 +45,7 @@ def recorded_flight(
 
 def qball_ftc(*args: str) -> subprocess.CompletedProcess[str]:
     return subprocess.run(
-        [sys.executable, "-m", "companion.cli", *args],
+        [sys.executable, "-m", "companion.cli.main", *args],
         capture_output=True,
         text=True,
         timeout=300,
@@ -109,7 +109,7 @@ def test_a_killed_recorder_loses_at_most_a_second(sitl_factory: Any, tmp_path: P
         [
             sys.executable,
             "-m",
-            "companion.companion_cli",
+            "companion.cli.companion",
             "--plant",
             f"udpout:127.0.0.1:{plant.port}",
             "--scenario",
@@ -215,7 +215,7 @@ def test_replay_restreams_the_telemetry_to_a_ground_station(
         [
             sys.executable,
             "-m",
-            "companion.cli",
+            "companion.cli.main",
             "replay",
             str(log),
             "--to",

@@ -7,7 +7,7 @@ import re
 import sys
 from typing import NoReturn
 
-from companion import log_commands, plan_command, run_command
+from companion.cli import log, plan, run
 from companion.errors import ConfigError, InfeasibleError
 
 
@@ -25,9 +25,9 @@ def build_parser() -> argparse.ArgumentParser:
         "quadrotor over MAVLink: plan, fly, replay and report.",
     )
     sub = p.add_subparsers(dest="command", required=True, parser_class=Parser)
-    plan_command.add_parser(sub)
-    run_command.add_parsers(sub)
-    log_commands.add_parsers(sub)
+    plan.add_parser(sub)
+    run.add_parsers(sub)
+    log.add_parsers(sub)
     return p
 
 

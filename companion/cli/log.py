@@ -6,9 +6,9 @@ import argparse
 import json
 from typing import Any
 
-from companion.logs import export_tlog, recover
-from companion.replay import rerun, restream
-from companion.report import report
+from companion.log.reader import export_tlog, recover
+from companion.log.replay import rerun, restream
+from companion.log.report import report
 
 
 def add_parsers(sub: Any) -> None:

@@ -19,13 +19,13 @@ import numpy as np
 
 from companion import __version__
 from companion import scenario as scenario_mod
-from companion.cli import Parser, join_negative_values
+from companion.cli.main import Parser, join_negative_values
 from companion.core import CompanionCore, StepOutput
 from companion.errors import ConfigError
-from companion.gcs import GroundStation
-from companion.link import UdpServerLink, open_link, parse_url
-from companion.recorder import Recorder
-from companion.recording import RecordingLink
+from companion.link.ground_station import GroundStation
+from companion.link.udp import UdpServerLink, open_link, parse_url
+from companion.log.record import RecordingLink
+from companion.log.writer import Recorder
 from companion.session import LinkError, Session
 
 PROGRESS_PERIOD_S = 1.0

@@ -9,9 +9,9 @@ from typing import Any
 import numpy as np
 
 from companion.core import StepOutput
-from companion.link import Link
-from companion.recorder import Recorder
-from companion.views import step_values
+from companion.link.udp import Link
+from companion.log.channels import step_values
+from companion.log.writer import Recorder
 
 
 def record_step(rec: Recorder, log_ns: int, pub_ns: int, out: StepOutput, x: np.ndarray) -> None:

@@ -13,7 +13,7 @@ from typing import Any
 import numpy as np
 
 from companion.frames import mav_to_paper_euler, ned_to_xyz
-from companion.mav import PLANT_COMPONENT, SYSTEM
+from companion.link.codec import PLANT_COMPONENT, SYSTEM
 
 
 def state_vector(att: Any, pos: Any) -> np.ndarray:

@@ -10,7 +10,7 @@ from typing import Any
 
 import numpy as np
 
-from companion.logs import messages, metadata
+from companion.log.reader import messages, metadata
 
 PANELS = ("Height", "Pitch", "Position north", "Motor PWM", "Loss of effectiveness")
 MARKS = {

@@ -24,7 +24,7 @@ from pathlib import Path
 from typing import Any
 
 from companion.errors import ConfigError
-from companion.views import CHANNELS, build_views
+from companion.log.channels import CHANNELS, build_views
 
 FLUSH_PERIOD_NS = 500_000_000
 PIPE_BYTES = 1 << 20  # Linux lets an unprivileged process ask for up to 1 MiB

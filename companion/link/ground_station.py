@@ -13,8 +13,8 @@ from typing import Any
 import numpy as np
 
 from companion.frames import xyz_to_ned
-from companion.link import Link
-from companion.mav import SYSTEM, mavlink, new_codec, parse_datagram
+from companion.link.codec import SYSTEM, mavlink, new_codec, parse_datagram
+from companion.link.udp import Link
 from companion.planning.quadrotor import IVX, IVY, IVZ, IX, IY, IZ
 
 FORWARDED = ("HEARTBEAT", "ATTITUDE", "LOCAL_POSITION_NED")

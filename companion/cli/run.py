@@ -22,7 +22,7 @@ from typing import Any
 
 from companion import scenario as scenario_mod
 from companion.errors import ConfigError
-from companion.report import report
+from companion.log.report import report
 
 SCENARIOS = Path(__file__).resolve().parents[1] / "scenarios"
 DEMO_SCENARIOS = ("paper-fig8", "saturating", "paper-lab")
@@ -119,7 +119,7 @@ def _fly_one(scenario: Path, out: Path, mode: str, realtime: bool, quiet: bool) 
             [
                 sys.executable,
                 "-m",
-                "companion.companion_cli",
+                "companion.cli.companion",
                 "--plant",
                 f"udpout:127.0.0.1:{port}",
                 "--gcs",

@@ -18,11 +18,11 @@ from typing import Any
 from companion import scenario as scenario_mod
 from companion.core import CompanionCore
 from companion.errors import ConfigError
-from companion.link import open_link
-from companion.logs import messages, metadata
-from companion.mav import new_codec, parse_datagram
-from companion.telemetry import StateAssembler
-from companion.wire import pwm_norm_to_us
+from companion.link.codec import new_codec, parse_datagram
+from companion.link.telemetry import StateAssembler
+from companion.link.udp import open_link
+from companion.log.reader import messages, metadata
+from companion.pwm import pwm_norm_to_us
 
 MOTORS = ("servo1_raw", "servo2_raw", "servo3_raw", "servo4_raw")
 

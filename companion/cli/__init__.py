@@ -1,0 +1,1 @@
+"""The command-line programs (SPEC 7.1), one module per command."""
