@@ -14,6 +14,7 @@ import numpy as np
 
 from companion import scenario as cs
 from companion.core import CompanionCore, StepOutput
+from companion.state import state_vector
 from sitl import scenario as ss
 from sitl.faults import ScheduledFault
 from sitl.plant import Plant
@@ -22,10 +23,9 @@ from sitl.sensors import Measurement
 ROOT = Path(__file__).resolve().parents[1]
 
 
-def state_vector(meas: Measurement) -> np.ndarray:
-    (x, y, z), (vx, vy, vz) = meas.pos_xyz_m, meas.vel_xyz_mps
-    (th, ph, ps), (dth, dph, dps) = meas.euler_rad, meas.rates_radps
-    return np.array([x, vx, y, vy, z, vz, th, dth, ph, dph, ps, dps])
+def measured_state(meas: Measurement) -> np.ndarray:
+    """The plant's measurement as the companion's state vector (no wire in between)."""
+    return state_vector(meas.pos_xyz_m, meas.vel_xyz_mps, meas.euler_rad, meas.rates_radps)
 
 
 def fly(
@@ -48,7 +48,7 @@ def fly(
     core = CompanionCore(sc)
     end = sc.duration_s if duration_s is None else duration_s
     while plant.t_s < end:
-        x = state_vector(plant.measure())
+        x = measured_state(plant.measure())
         t = plant.t_s
         out = core.step(t, x)
         if on_step is not None:

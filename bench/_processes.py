@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import subprocess
@@ -9,7 +10,15 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from companion.cli.run import pin
+
+def pin(pid: int) -> None:
+    """Put plant and companion on one CPU: in lockstep they take turns, and waking a process
+    on the other vCPU of this kind of VM costs more than the step itself (2x end to end,
+    docs/BENCHMARKS.md)."""
+    if hasattr(os, "sched_setaffinity"):
+        cpus = sorted(os.sched_getaffinity(0))
+        with contextlib.suppress(OSError):
+            os.sched_setaffinity(pid, {cpus[-1]})
 
 
 def flight(

@@ -15,6 +15,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _inprocess import ROOT, fly
 
+from companion.state import POSITION
 from sitl.faults import FaultProfile, ScheduledFault
 
 PAPER = ROOT / "scenarios" / "paper-fig8.toml"
@@ -43,7 +44,7 @@ def flight(faults: tuple[ScheduledFault, ...]) -> tuple[np.ndarray, list[str], l
             if e.kind.value == "fault_diagnosed"
         )
         if t >= 20.0:
-            errors.append(float(np.linalg.norm(x[[0, 2, 4]] - GOAL_XYZ)))
+            errors.append(float(np.linalg.norm(x[POSITION] - GOAL_XYZ)))
 
     fly(PAPER, "ftc", 1, faults, on_step=on_step)
     return sat, diagnoses, errors

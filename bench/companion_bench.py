@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _inprocess import state_vector
+from _inprocess import measured_state
 from _processes import flight
 from _stats import summary
 
@@ -36,7 +36,7 @@ def core_step(mode: str, scenario: Path = PAPER) -> list[float]:
     core = CompanionCore(sc)
     samples = []
     while plant.t_s < sc.duration_s:
-        x = state_vector(plant.measure())
+        x = measured_state(plant.measure())
         t0 = time.perf_counter_ns()
         out = core.step(plant.t_s, x)
         samples.append((time.perf_counter_ns() - t0) / 1000.0)

@@ -28,6 +28,7 @@ from _inprocess import fly
 from companion.model import ModelParams
 from companion.planning.planner import plan_rest_to_rest
 from companion.planning.quadrotor import Limits
+from companion.state import POSITION
 from sitl.faults import ScheduledFault
 
 VEHICLES = {  # name: (mass, theta_max, rho)
@@ -95,7 +96,7 @@ def one(case: tuple[str, str, Any, int, float, float | None]) -> dict[str, Any]:
         at_limit = out.saturated[motor - 1] or out.pwm_norm[motor - 1] >= PWM_LIMIT
         if t_r and t >= t_r[0] + AFTER_TR_S and at_limit:
             sat_after += 0.005
-        err = float(np.linalg.norm(x[[0, 2, 4]] - goal))
+        err = float(np.linalg.norm(x[POSITION] - goal))
         if err > GOAL_TOL_M:
             last_far = t
         if t >= DURATION_S - 0.25:

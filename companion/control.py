@@ -21,20 +21,8 @@ from scipy.linalg import expm
 
 from companion.errors import ConfigError
 from companion.model import ModelParams
-from companion.planning.quadrotor import (
-    IPH,
-    IPS,
-    ITH,
-    IVX,
-    IVY,
-    IVZ,
-    IX,
-    IY,
-    IZ,
-    N_STATES,
-    linear_model,
-    unmixer,
-)
+from companion.planning.quadrotor import linear_model, unmixer
+from companion.state import ANGLES, N_STATES, POSITION, VELOCITY
 
 N_INTEGRATORS = 4
 
@@ -186,7 +174,7 @@ def forecast_feedback(
     return FeedbackForecast(
         dt_s,
         pwm,
-        float(np.linalg.norm(err[[IX, IY, IZ]])),
-        float(np.linalg.norm(err[[IVX, IVY, IVZ]])),
-        float(np.degrees(np.max(np.abs(err[[ITH, IPH, IPS]])))),
+        float(np.linalg.norm(err[POSITION])),
+        float(np.linalg.norm(err[VELOCITY])),
+        float(np.degrees(np.max(np.abs(err[ANGLES])))),
     )

@@ -19,9 +19,10 @@ from companion.fdd.diagnosis import Diagnoser, Diagnosis, Phase
 from companion.fdd.ukf import Estimate, FaultEstimator
 from companion.mission import Mission
 from companion.model import ModelParams
-from companion.planning.quadrotor import IZ, feedforward_wrench, mixer, reference_state
+from companion.planning.quadrotor import feedforward_wrench, mixer, reference_state
 from companion.pwm import quantize
 from companion.scenario import CompanionScenario, Mode
+from companion.state import IDPH, IDTH, IPH, ITH, IZ, POSITION, VELOCITY
 
 COMPENSATING = (Mode.FTC, Mode.FTC_REPLAN)
 
@@ -51,10 +52,10 @@ def measured_flat_state(p: ModelParams, x: np.ndarray) -> np.ndarray:
     """
     g = p.gravity_mps2
     d = np.zeros((5, 3))
-    d[0] = x[[0, 2, 4]]
-    d[1] = x[[1, 3, 5]]
-    d[2, 0], d[3, 0] = g * x[6], g * x[7]
-    d[2, 1], d[3, 1] = -g * x[8], -g * x[9]
+    d[0] = x[POSITION]
+    d[1] = x[VELOCITY]
+    d[2, 0], d[3, 0] = g * x[ITH], g * x[IDTH]
+    d[2, 1], d[3, 1] = -g * x[IPH], -g * x[IDPH]
     return d
 
 
@@ -63,6 +64,7 @@ UNTRUSTED_AFTER_GROUND_S = 1.0
 FORECAST_DT_S = 0.01  # grid of the feedback forecast at t_r
 FORECAST_SETTLE_S = 2.0  # the forecast runs on this long after the reference comes to rest
 FORECAST_MAX_S = 20.0
+MAX_INTEGRATION_STEP_S = 0.05  # a gap in the telemetry never winds the integrators up further
 
 
 class CompanionCore:
@@ -111,7 +113,9 @@ class CompanionCore:
         pwm = quantize(pwm, p.pwm_max_norm)
         self.estimator.commanded(pwm)
         self._last_pwm = pwm
-        self.controller.integrate(x, x_ref, bool(clipped.any()), min(max(dt, 0.0), 0.05))
+        self.controller.integrate(
+            x, x_ref, bool(clipped.any()), min(max(dt, 0.0), MAX_INTEGRATION_STEP_S)
+        )
         return StepOutput(
             t_s,
             pwm,

@@ -16,10 +16,11 @@ from typing import Any
 import numpy as np
 
 from companion.core import CompanionCore, StepOutput
-from companion.link.codec import mavlink, new_codec, parse_datagram
+from companion.link.codec import mavlink, new_codec, parse_datagram, u32
 from companion.link.ground_station import GroundStation
+from companion.link.telemetry import StateAssembler
 from companion.link.udp import Link
-from companion.log.record import record_step
+from companion.log.record import record_goal_request, record_step
 from companion.log.scoring import Metrics
 from companion.log.writer import Recorder
 from companion.pwm import pwm_norm_to_us
@@ -56,8 +57,6 @@ class Session:
 
     def __post_init__(self) -> None:
         self.codec = new_codec()
-        from companion.link.telemetry import StateAssembler
-
         self.assembler = StateAssembler()
         sc = self.core.scenario
         self.metrics = Metrics(
@@ -93,7 +92,7 @@ class Session:
             if self.on_step is not None:
                 self.on_step(out, x)
             frame = self.codec.servo_output_raw_encode(
-                (t_ms * 1000) & 0xFFFFFFFF,
+                u32(t_ms * 1000),
                 0,
                 *pwm_norm_to_us(out.pwm_norm, self.core.params.pwm_max_norm),
                 0,
@@ -124,6 +123,7 @@ class Session:
                 "wall_time_s": time.monotonic() - wall0,
                 "resends": self.counters.resends,
                 "bad_frames": self.counters.bad_frames + self.assembler.rejected,
+                "gcs_bad_frames": self.gcs.bad_frames if self.gcs is not None else 0,
                 "interrupted": self.stop_requested,
                 "recorder_dropped": self.recorder.dropped if self.recorder else 0,
                 **_latency_fields(self._latency_ns),
@@ -171,17 +171,8 @@ class Session:
                 else:
                     event = self.core.set_goal(t_s, goal)
                     if self.recorder is not None:
-                        self.recorder.json(
-                            "decision",
-                            {
-                                "t_s": t_s,
-                                "kind": "goal_request",
-                                "text": event.text,
-                                "certificate": None,
-                                "goal_ned_m": list(goal),
-                            },
-                            self.log_ns(),
-                            self._t_ms * 1_000_000,
+                        record_goal_request(
+                            self.recorder, self.log_ns(), self._t_ms * 1_000_000, event, goal
                         )
 
     # ---- plant link ----------------------------------------------------------------------
@@ -247,7 +238,7 @@ class Session:
         if kind == "NAMED_VALUE_FLOAT":
             self.metrics.truth(m.time_boot_ms / 1000.0, m.name, m.value)
         elif kind == "STATUSTEXT" and self.gcs is not None:
-            self.gcs.link.send(m.get_msgbuf())
+            self.gcs.forward(m)  # the plant's messages reach the operator
         if self.gcs is not None and (
             kind == "HEARTBEAT"
             or (

@@ -6,7 +6,7 @@ from math import isfinite
 
 PWM_MIN_US = 1000
 PWM_MAX_US = 2000
-U32 = 1 << 32
+U32_MODULUS = 1 << 32  # time_boot_ms and SERVO_OUTPUT_RAW.time_usec are 32-bit
 
 
 def pwm_us_to_norm(pwm_us: float, pwm_max_norm: float) -> tuple[float, bool]:
@@ -22,19 +22,6 @@ def pwm_us_to_norm(pwm_us: float, pwm_max_norm: float) -> tuple[float, bool]:
     return pwm_max_norm * (us - PWM_MIN_US) / (PWM_MAX_US - PWM_MIN_US), clamped
 
 
-def pwm_norm_to_us(pwm_norm: float, pwm_max_norm: float) -> int:
-    """Inverse of :func:`pwm_us_to_norm`, rounded to the nearest microsecond."""
-    u = min(max(pwm_norm, 0.0), pwm_max_norm)
-    return round(PWM_MIN_US + (PWM_MAX_US - PWM_MIN_US) * u / pwm_max_norm)
-
-
-def time_usec_u32(t_us: int) -> int:
-    """A 64-bit microsecond time as ``SERVO_OUTPUT_RAW.time_usec`` carries it (wraps ~71.6 min)."""
-    return t_us % U32
-
-
-def unwrap_u32(t_u32: int, reference_us: int) -> int:
-    """The 64-bit time closest to ``reference_us`` whose low 32 bits are ``t_u32``."""
-    base = reference_us - (reference_us % U32)
-    candidates = (base - U32 + t_u32, base + t_u32, base + U32 + t_u32)
-    return min(candidates, key=lambda c: abs(c - reference_us))
+def u32(value: int) -> int:
+    """A time stamp as a 32-bit field carries it (``time_boot_ms`` wraps after ~49.7 days)."""
+    return value % U32_MODULUS

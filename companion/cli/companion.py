@@ -27,6 +27,7 @@ from companion.link.udp import UdpServerLink, open_link, parse_url
 from companion.log.record import RecordingLink
 from companion.log.writer import Recorder
 from companion.session import LinkError, Session
+from companion.state import ITH, IX, IY, IZ
 
 PROGRESS_PERIOD_S = 1.0
 WALL_CLOCK_FIELDS = ("wall_time_s", "resends", "step_latency_median_us", "step_latency_p99_us")
@@ -160,8 +161,8 @@ def _progress(duration_s: float) -> Callable[[StepOutput, np.ndarray], None]:
         if out.t_s >= state["next"]:
             state["next"] = out.t_s + PROGRESS_PERIOD_S
             print(
-                f"qball-companion: t={out.t_s:6.2f}/{duration_s:.1f} s  x={x[0]:+.3f} "
-                f"y={x[2]:+.3f} z={x[4]:+.3f} m  pitch={np.degrees(-x[6]):+5.1f} deg",
+                f"qball-companion: t={out.t_s:6.2f}/{duration_s:.1f} s  x={x[IX]:+.3f} "
+                f"y={x[IY]:+.3f} z={x[IZ]:+.3f} m  pitch={np.degrees(-x[ITH]):+5.1f} deg",
                 flush=True,
             )
 

@@ -8,15 +8,14 @@ against it, relays the companion's progress, and on Ctrl-C stops both. Then it w
 from __future__ import annotations
 
 import argparse
-import contextlib
 import json
 import math
 import os
 import re
+import select
 import signal
 import subprocess
 import sys
-import time
 from pathlib import Path
 from typing import Any
 
@@ -24,7 +23,7 @@ from companion import scenario as scenario_mod
 from companion.errors import ConfigError
 from companion.log.report import report
 
-SCENARIOS = Path(__file__).resolve().parents[1] / "scenarios"
+SCENARIOS = Path(__file__).resolve().parents[2] / "scenarios"  # the repository's
 DEMO_SCENARIOS = ("paper-fig8", "saturating", "paper-lab")
 STARTUP_S = 30.0
 
@@ -93,22 +92,15 @@ def fly(scenario: Path, out: Path, modes: list[str], realtime: bool, quiet: bool
 
 
 def _fly_one(scenario: Path, out: Path, mode: str, realtime: bool, quiet: bool) -> dict[str, Any]:
+    """One mode: the plant, then the companion against it; the companion's result record."""
     env = dict(os.environ, OPENBLAS_NUM_THREADS="1", PYTHONUNBUFFERED="1")
     clock = ["--realtime"] if realtime else []
-    sitl_args = [
-        sys.executable,
-        "-m",
-        "sitl",
-        "--listen",
-        "udpin:127.0.0.1:0",
-        "--scenario",
-        str(scenario),
-        *clock,
-    ]
-    if mode == scenario_mod.Mode.NOMINAL.value:
-        sitl_args.append("--no-faults")
     plant = subprocess.Popen(
-        sitl_args, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env
+        _plant_args(scenario, mode, clock),
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        env=env,
     )
     result_file = out / f"{mode}.result.json"
     result_file.unlink(missing_ok=True)
@@ -116,24 +108,7 @@ def _fly_one(scenario: Path, out: Path, mode: str, realtime: bool, quiet: bool) 
     try:
         port = _plant_port(plant)
         companion = subprocess.Popen(
-            [
-                sys.executable,
-                "-m",
-                "companion.cli.companion",
-                "--plant",
-                f"udpout:127.0.0.1:{port}",
-                "--gcs",
-                "udpin:127.0.0.1:0",
-                "--scenario",
-                str(scenario),
-                "--mode",
-                mode,
-                "--result",
-                str(result_file),
-                "--record",
-                str(out / f"{mode}.mcap"),
-                *clock,
-            ],
+            _companion_args(scenario, out, mode, port, clock),
             stdout=subprocess.PIPE,
             stderr=subprocess.STDOUT,
             text=True,
@@ -162,25 +137,45 @@ def _fly_one(scenario: Path, out: Path, mode: str, realtime: bool, quiet: bool) 
     return record
 
 
-def pin(pid: int) -> None:
-    """Put plant and companion on one CPU: in lockstep they take turns, and waking a process
-    on the other vCPU of this kind of VM costs more than the step itself (2x end to end,
-    docs/BENCHMARKS.md)."""
-    if hasattr(os, "sched_setaffinity"):
-        cpus = sorted(os.sched_getaffinity(0))
-        with contextlib.suppress(OSError):
-            os.sched_setaffinity(pid, {cpus[-1]})
+def _plant_args(scenario: Path, mode: str, clock: list[str]) -> list[str]:
+    """``qball-sitl`` on a free loopback port; ``nominal`` flies without the faults."""
+    args = [sys.executable, "-m", "sitl", "--listen", "udpin:127.0.0.1:0"]
+    args += ["--scenario", str(scenario), *clock]
+    if mode == scenario_mod.Mode.NOMINAL.value:
+        args.append("--no-faults")
+    return args
 
 
-def _plant_port(plant: subprocess.Popen[str]) -> int:
+def _companion_args(
+    scenario: Path, out: Path, mode: str, plant_port: int, clock: list[str]
+) -> list[str]:
+    """``qball-companion`` against the plant, recording ``DIR/<mode>.mcap``."""
+    return [
+        *(sys.executable, "-m", "companion.cli.companion"),
+        *("--plant", f"udpout:127.0.0.1:{plant_port}", "--gcs", "udpin:127.0.0.1:0"),
+        *("--scenario", str(scenario), "--mode", mode),
+        *("--result", str(out / f"{mode}.result.json"), "--record", str(out / f"{mode}.mcap")),
+        *clock,
+    ]
+
+
+def _plant_port(plant: subprocess.Popen[str], startup_s: float = STARTUP_S) -> int:
+    """The port the plant bound, from the first line it prints, within ``startup_s``.
+
+    The wait is on the pipe (``select``), so a plant that hangs before printing cannot
+    hang the command; one that fails is stopped and its stderr becomes the error.
+    """
     assert plant.stdout is not None
-    deadline = time.monotonic() + STARTUP_S
-    line = plant.stdout.readline()
+    ready, _, _ = select.select([plant.stdout], [], [], startup_s)
+    line = plant.stdout.readline() if ready else ""
     match = re.search(r"udpin:127\.0\.0\.1:(\d+)", line)
-    if not match or time.monotonic() > deadline:
-        err = plant.stderr.read() if plant.stderr else ""
-        raise ConfigError(f"the plant did not start: {(line + err).strip()}")
-    return int(match.group(1))
+    if match:
+        return int(match.group(1))
+    if plant.poll() is None:
+        plant.kill()
+    _, err = plant.communicate()
+    why = (line + (err or "")).strip() or f"no port printed within {startup_s:.0f} s"
+    raise ConfigError(f"the plant did not start: {why}")
 
 
 def _reap(*procs: subprocess.Popen[str] | None) -> None:

@@ -14,6 +14,7 @@ from math import cos, exp, sin
 import numpy as np
 
 from companion.model import ModelParams
+from companion.state import ANGLES, IDPH, IDPS, IDTH, IVX, IVY, IVZ
 
 N_OBS = 6  # vx, vy, vz, theta', phi', psi' at k+1
 I_VEL = (1, 3, 5)
@@ -48,16 +49,16 @@ def predict_outputs(
     F = (1.0 - np.atleast_2d(w)) * thrust_nom_n
     uz = F.sum(axis=1)
     L, Kp = p.arm_length_m, p.yaw_gain_m
-    th, ph, ps = x[6], x[8], x[10]
+    th, ph, ps = x[ANGLES]
     cph, sph, cth, sth, cps, sps = cos(ph), sin(ph), cos(th), sin(th), cos(ps), sin(ps)
     m = p.mass_kg
     out = np.empty((F.shape[0], N_OBS))
-    out[:, 0] = x[1] + dt_s * uz * (cph * sth * cps + sph * sps) / m
-    out[:, 1] = x[3] + dt_s * uz * (cph * sth * sps - sph * cps) / m
-    out[:, 2] = x[5] + dt_s * (uz * cph * cth / m - p.gravity_mps2)
-    out[:, 3] = x[7] + dt_s * L * (F[:, 0] - F[:, 1]) / p.inertia_pitch_kgm2
-    out[:, 4] = x[9] + dt_s * L * (F[:, 2] - F[:, 3]) / p.inertia_roll_kgm2
-    out[:, 5] = x[11] + dt_s * Kp * (F[:, 0] + F[:, 1] - F[:, 2] - F[:, 3]) / p.inertia_yaw_kgm2
+    out[:, 0] = x[IVX] + dt_s * uz * (cph * sth * cps + sph * sps) / m
+    out[:, 1] = x[IVY] + dt_s * uz * (cph * sth * sps - sph * cps) / m
+    out[:, 2] = x[IVZ] + dt_s * (uz * cph * cth / m - p.gravity_mps2)
+    out[:, 3] = x[IDTH] + dt_s * L * (F[:, 0] - F[:, 1]) / p.inertia_pitch_kgm2
+    out[:, 4] = x[IDPH] + dt_s * L * (F[:, 2] - F[:, 3]) / p.inertia_roll_kgm2
+    out[:, 5] = x[IDPS] + dt_s * Kp * (F[:, 0] + F[:, 1] - F[:, 2] - F[:, 3]) / p.inertia_yaw_kgm2
     return out
 
 
@@ -67,7 +68,7 @@ def predict_outputs_one(
     """The same map for one parameter vector, written plainly: the reference for tests."""
     F = [(1.0 - w[i]) * thrust_nom_n[i] for i in range(4)]
     uz = sum(F)
-    th, ph, ps = x[6], x[8], x[10]
+    th, ph, ps = x[ANGLES]
     acc = (
         uz * (cos(ph) * sin(th) * cos(ps) + sin(ph) * sin(ps)) / p.mass_kg,
         uz * (cos(ph) * sin(th) * sin(ps) - sin(ph) * cos(ps)) / p.mass_kg,

@@ -13,6 +13,12 @@ from pymavlink.dialects.v20.common import MAVLink_message as Message
 SYSTEM = 1
 COMPONENT = mavlink.MAV_COMP_ID_ONBOARD_COMPUTER  # 191
 PLANT_COMPONENT = mavlink.MAV_COMP_ID_AUTOPILOT1
+U32_MODULUS = 1 << 32  # time_boot_ms and SERVO_OUTPUT_RAW.time_usec are 32-bit (SPEC 2.2)
+
+
+def u32(value: int) -> int:
+    """A time stamp as a 32-bit field carries it (``time_usec`` in us wraps after ~71.6 min)."""
+    return value % U32_MODULUS
 
 
 def new_codec(system: int = SYSTEM, component: int = COMPONENT) -> Codec:
@@ -40,9 +46,11 @@ __all__ = [
     "COMPONENT",
     "PLANT_COMPONENT",
     "SYSTEM",
+    "U32_MODULUS",
     "Codec",
     "Message",
     "mavlink",
     "new_codec",
     "parse_datagram",
+    "u32",
 ]

@@ -13,11 +13,11 @@ from typing import Any
 import numpy as np
 
 from companion.frames import xyz_to_ned
-from companion.link.codec import SYSTEM, mavlink, new_codec, parse_datagram
+from companion.link.codec import SYSTEM, mavlink, new_codec, parse_datagram, u32
 from companion.link.udp import Link
-from companion.planning.quadrotor import IVX, IVY, IVZ, IX, IY, IZ
+from companion.state import IVX, IVY, IVZ, IX, IY, IZ
 
-FORWARDED = ("HEARTBEAT", "ATTITUDE", "LOCAL_POSITION_NED")
+FORWARDED = ("HEARTBEAT", "ATTITUDE", "LOCAL_POSITION_NED", "STATUSTEXT")
 POSITION_IGNORED = (
     mavlink.POSITION_TARGET_TYPEMASK_X_IGNORE
     | mavlink.POSITION_TARGET_TYPEMASK_Y_IGNORE
@@ -36,7 +36,7 @@ class GroundStation:
     def __init__(self, link: Link) -> None:
         self.link = link
         self.codec = new_codec()
-        self.bad_frames = 0
+        self.bad_frames = 0  # truncated or undecodable datagrams from the ground station
 
     def forward(self, msg: Any) -> None:
         if msg.get_type() in FORWARDED:
@@ -46,7 +46,7 @@ class GroundStation:
         n, e, d = xyz_to_ned(x_ref[IX], x_ref[IY], x_ref[IZ])
         vn, ve, vd = xyz_to_ned(x_ref[IVX], x_ref[IVY], x_ref[IVZ])
         msg = self.codec.position_target_local_ned_encode(
-            t_ms & 0xFFFFFFFF,
+            u32(t_ms),
             mavlink.MAV_FRAME_LOCAL_NED,
             ACC_IGNORED,
             n,
@@ -66,9 +66,7 @@ class GroundStation:
     def estimates(self, t_ms: int, w_hat: np.ndarray) -> None:
         """The FDD's estimates as NAMED_VALUE_FLOAT ``W_HAT1..4``."""
         for i, w in enumerate(w_hat):
-            msg = self.codec.named_value_float_encode(
-                t_ms & 0xFFFFFFFF, f"W_HAT{i + 1}".encode(), float(w)
-            )
+            msg = self.codec.named_value_float_encode(u32(t_ms), f"W_HAT{i + 1}".encode(), float(w))
             self.link.send(msg.pack(self.codec))
 
     def text(self, text: str, severity: int = mavlink.MAV_SEVERITY_INFO) -> None:

@@ -1,7 +1,6 @@
 """Plant telemetry into typed state, through the one frame conversion (SPEC 2.2).
 
-The state vector is the linear model's order (39): x, x', y, y', z, z', theta, theta',
-phi, phi', psi, psi' (paper frame).
+The state vector is :mod:`companion.state`'s (the paper's order of (39), paper frame).
 """
 
 from __future__ import annotations
@@ -14,15 +13,17 @@ import numpy as np
 
 from companion.frames import mav_to_paper_euler, ned_to_xyz
 from companion.link.codec import PLANT_COMPONENT, SYSTEM
+from companion.state import state_vector
 
 
-def state_vector(att: Any, pos: Any) -> np.ndarray:
+def state_from_frames(att: Any, pos: Any) -> np.ndarray:
     """The 12-state vector from one ATTITUDE and one LOCAL_POSITION_NED."""
-    x, y, z = ned_to_xyz(pos.x, pos.y, pos.z)
-    vx, vy, vz = ned_to_xyz(pos.vx, pos.vy, pos.vz)
-    th, ph, ps = mav_to_paper_euler(att.roll, att.pitch, att.yaw)
-    dth, dph, dps = mav_to_paper_euler(att.rollspeed, att.pitchspeed, att.yawspeed)
-    return np.array([x, vx, y, vy, z, vz, th, dth, ph, dph, ps, dps])
+    return state_vector(
+        ned_to_xyz(pos.x, pos.y, pos.z),
+        ned_to_xyz(pos.vx, pos.vy, pos.vz),
+        mav_to_paper_euler(att.roll, att.pitch, att.yaw),
+        mav_to_paper_euler(att.rollspeed, att.pitchspeed, att.yawspeed),
+    )
 
 
 @dataclass
@@ -64,4 +65,4 @@ class StateAssembler:
         for d in (self._att, self._pos):
             for stale in [k for k in d if k < t_ms]:
                 del d[stale]
-        return t_ms, state_vector(att, pos)
+        return t_ms, state_from_frames(att, pos)

@@ -2,7 +2,7 @@
 
 ``UdpClientLink`` connects to a bound peer and sends first (``udpout``, the plant);
 ``UdpServerLink`` binds and answers whoever talks to it (``udpin``, a ground station
-that connects to us); ``LoopbackLink`` pairs two endpoints in-process for unit tests.
+that connects to us).
 """
 
 from __future__ import annotations
@@ -115,29 +115,3 @@ class UdpServerLink(_Udp):
                 self.peers.popitem(last=False)
             out.append(data)
         return out
-
-
-class LoopbackLink:
-    """One end of an in-process pair; :func:`loopback_pair` makes two that talk to each other."""
-
-    def __init__(self) -> None:
-        self.inbox: collections.deque[bytes] = collections.deque()
-        self.other: LoopbackLink | None = None
-
-    def send(self, data: bytes) -> None:
-        assert self.other is not None
-        self.other.inbox.append(data)
-
-    def recv(self, timeout_s: float) -> list[bytes]:
-        out = list(self.inbox)
-        self.inbox.clear()
-        return out
-
-    def close(self) -> None:
-        self.inbox.clear()
-
-
-def loopback_pair() -> tuple[LoopbackLink, LoopbackLink]:
-    a, b = LoopbackLink(), LoopbackLink()
-    a.other, b.other = b, a
-    return a, b

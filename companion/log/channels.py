@@ -8,12 +8,14 @@ nothing. The layout is the one place both sides agree on.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
 
 from companion.core import StepOutput
 from companion.frames import paper_to_mav_euler, xyz_to_ned
+from companion.state import IDPH, IDPS, IDTH, IPH, IPS, ITH, IVX, IVY, IVZ, IX, IY, IZ, N_STATES
 
 DIALECT = {"dialect": "common", "protocol": "mavlink2"}
 _NUMBERS = {"type": "array", "items": {"type": "number"}}
@@ -127,54 +129,40 @@ CHANNELS: dict[str, tuple[str, str, dict[str, Any] | None, dict[str, str]]] = {
     ),
 }
 
-# The per-period vector: name -> (offset, length)
-_FIELDS = (
-    ("t", 1),
-    ("x", 12),
-    ("ref", 9),
-    ("att_ref", 2),
-    ("w_hat", 4),
-    ("w_std", 4),
-    ("nis", 1),
-    ("gamma", 4),
-    ("pwm_nom", 4),
-    ("pwm_add", 4),
-    ("pwm_cmd", 4),
-    ("saturated", 4),
-    ("wrench_ff", 4),
-    ("wrench_fb", 4),
-    ("integrator", 4),
+_NO_GAMMA = (math.nan,) * 4  # no Γ̂ in force yet
+
+# The per-period vector, in order: name, length, and where each value comes from. The one
+# table gives both the packing (step_values) and the offsets the views read (LAYOUT).
+_FIELDS: tuple[tuple[str, int, Callable[[StepOutput, np.ndarray], Any]], ...] = (
+    ("t", 1, lambda out, x: (out.t_s,)),
+    ("x", N_STATES, lambda out, x: x),
+    ("ref", 9, lambda out, x: out.reference[:3].ravel()),
+    ("att_ref", 2, lambda out, x: out.x_ref[[ITH, IPH]]),
+    ("w_hat", 4, lambda out, x: out.estimate.w_hat),
+    ("w_std", 4, lambda out, x: out.estimate.w_std),
+    ("nis", 1, lambda out, x: (out.estimate.nis,)),
+    ("gamma", 4, lambda out, x: out.gamma_hat if out.gamma_hat is not None else _NO_GAMMA),
+    ("pwm_nom", 4, lambda out, x: out.terms.pwm_nom),
+    ("pwm_add", 4, lambda out, x: out.pwm_add),
+    ("pwm_cmd", 4, lambda out, x: out.pwm_norm),
+    ("saturated", 4, lambda out, x: out.saturated),
+    ("wrench_ff", 4, lambda out, x: out.terms.wrench_ff),
+    ("wrench_fb", 4, lambda out, x: out.terms.wrench_fb),
+    ("integrator", 4, lambda out, x: out.terms.integrator),
 )
 LAYOUT: dict[str, tuple[int, int]] = {}
 _offset = 0
-for _name, _n in _FIELDS:
+for _name, _n, _ in _FIELDS:
     LAYOUT[_name] = (_offset, _offset + _n)
     _offset += _n
 SIZE = _offset
+_GETTERS = tuple(get for _, _, get in _FIELDS)
 
 
 def step_values(out: StepOutput, x: np.ndarray) -> list[float]:
     """Pack one period into the flat vector (one ``tolist`` on one array)."""
-    gamma = out.gamma_hat if out.gamma_hat is not None else (math.nan,) * 4
-    return np.concatenate(
-        [
-            [out.t_s],
-            x,
-            out.reference[:3].ravel(),
-            out.x_ref[[6, 8]],
-            out.estimate.w_hat,
-            out.estimate.w_std,
-            [out.estimate.nis],
-            gamma,
-            out.terms.pwm_nom,
-            out.pwm_add,
-            out.pwm_norm,
-            out.saturated,
-            out.terms.wrench_ff,
-            out.terms.wrench_fb,
-            out.terms.integrator,
-        ]
-    ).tolist()
+    values: list[float] = np.concatenate([get(out, x) for get in _GETTERS]).tolist()
+    return values
 
 
 def _get(v: list[float], name: str) -> list[float]:
@@ -208,8 +196,8 @@ def build_views(log_ns: int, pub_ns: int, v: list[float]) -> list[tuple[str, dic
     """The decoded JSON views of one period (NED/FRD, as MAVLink tools show them)."""
     t = v[0]
     x = _get(v, "x")
-    pos = xyz_to_ned(x[0], x[2], x[4])
-    rpy = paper_to_mav_euler(x[6], x[8], x[10])
+    pos = xyz_to_ned(x[IX], x[IY], x[IZ])
+    rpy = paper_to_mav_euler(x[ITH], x[IPH], x[IPS])
     ref = _get(v, "ref")
     ref_pos = xyz_to_ned(*ref[0:3])
     theta_ref, phi_ref = _get(v, "att_ref")
@@ -221,9 +209,9 @@ def build_views(log_ns: int, pub_ns: int, v: list[float]) -> list[tuple[str, dic
             {
                 "t_s": t,
                 "pos_ned_m": pos,
-                "vel_ned_mps": xyz_to_ned(x[1], x[3], x[5]),
+                "vel_ned_mps": xyz_to_ned(x[IVX], x[IVY], x[IVZ]),
                 "rpy_rad": rpy,
-                "rates_frd_radps": paper_to_mav_euler(x[7], x[9], x[11]),
+                "rates_frd_radps": paper_to_mav_euler(x[IDTH], x[IDPH], x[IDPS]),
             },
         ),
         ("vehicle_pose", _pose(pub_ns, pos, rpy)),

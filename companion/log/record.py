@@ -3,32 +3,45 @@
 from __future__ import annotations
 
 import time
-from dataclasses import asdict
+from dataclasses import asdict, replace
 from typing import Any
 
 import numpy as np
 
 from companion.core import StepOutput
+from companion.events import Event
 from companion.link.udp import Link
 from companion.log.channels import step_values
 from companion.log.writer import Recorder
 
 
 def record_step(rec: Recorder, log_ns: int, pub_ns: int, out: StepOutput, x: np.ndarray) -> None:
+    """The period's numbers and each of its decisions."""
     rec.step(log_ns, pub_ns, step_values(out, x))
     for e in out.events:
-        rec.json(
-            "decision",
-            {
-                "t_s": e.t_s,
-                "kind": e.kind.value,
-                "text": e.text,
-                "certificate": asdict(e.certificate) if e.certificate else None,
-                "goal_ned_m": None,
-            },
-            log_ns,
-            pub_ns,
-        )
+        rec.json("decision", decision_record(e, e.kind.value), log_ns, pub_ns)
+
+
+def record_goal_request(
+    rec: Recorder, log_ns: int, pub_ns: int, event: Event, goal_ned_m: tuple[float, float, float]
+) -> None:
+    """A goal from the ground station, as it arrived; the plan's certificate is recorded
+    with ``event`` itself, which the next step's decisions carry."""
+    request = replace(event, certificate=None)
+    rec.json("decision", decision_record(request, "goal_request", goal_ned_m), log_ns, pub_ns)
+
+
+def decision_record(
+    e: Event, kind: str, goal_ned_m: tuple[float, float, float] | None = None
+) -> dict[str, Any]:
+    """One ``/companion/decision`` record (SPEC 7.4): the event, its certificate, a goal."""
+    return {
+        "t_s": e.t_s,
+        "kind": kind,
+        "text": e.text,
+        "certificate": asdict(e.certificate) if e.certificate else None,
+        "goal_ned_m": list(goal_ned_m) if goal_ned_m is not None else None,
+    }
 
 
 class RecordingLink:

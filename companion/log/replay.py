@@ -18,7 +18,7 @@ from typing import Any
 from companion import scenario as scenario_mod
 from companion.core import CompanionCore
 from companion.errors import ConfigError
-from companion.link.codec import new_codec, parse_datagram
+from companion.link.codec import new_codec, parse_datagram, u32
 from companion.link.telemetry import StateAssembler
 from companion.link.udp import open_link
 from companion.log.reader import messages, metadata
@@ -100,17 +100,13 @@ def rerun(
     for frame in plant_frames:
         for msg in parse_datagram(codec, frame)[0]:
             got = assembler.offer(msg)
-            if (
-                got is None
-                or got[0] <= last_ms
-                or (got[0] * 1000) & 0xFFFFFFFF not in recorded_cmds
-            ):
+            if got is None or got[0] <= last_ms or u32(got[0] * 1000) not in recorded_cmds:
                 continue
             last_ms, x = got
             t_s = last_ms / 1000.0
             out = core.step(t_s, x)
             cmd = tuple(pwm_norm_to_us(out.pwm_norm, sc.model.pwm_max_norm))
-            want = recorded_cmds[(last_ms * 1000) & 0xFFFFFFFF]
+            want = recorded_cmds[u32(last_ms * 1000)]
             for i, (a, b) in enumerate(zip(want, cmd, strict=True)):
                 if a != b and len(diffs) < max_differences:
                     diffs.append(Difference(step, t_s, f"servo{i + 1}_raw", a, b))

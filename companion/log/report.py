@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import json
-import math
 import tomllib
 from pathlib import Path
 from typing import Any
@@ -11,7 +10,9 @@ from typing import Any
 import numpy as np
 
 from companion.log.reader import messages, metadata
+from companion.model import ModelParams
 
+FIGURE_DPI = 90
 PANELS = ("Height", "Pitch", "Position north", "Motor PWM", "Loss of effectiveness")
 MARKS = {
     "fault_detected": ("detected", "tab:orange"),
@@ -63,7 +64,8 @@ def _series(log: Path) -> dict[str, Any]:
 
 
 def report(log: str | Path, out_dir: str | Path) -> dict[str, Any]:
-    """Draw the figure and write the summary; returns what was written and the panels."""
+    """Draw the figure and write the summary; returns what was written and, per panel,
+    each drawn line's label, number of points and range (what the figure shows)."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -73,12 +75,44 @@ def report(log: str | Path, out_dir: str | Path) -> dict[str, Any]:
     out.mkdir(parents=True, exist_ok=True)
     meta = metadata(log)
     scenario = tomllib.loads(meta.get("scenario", {}).get("toml", "") or "")
-    mission = scenario.get("mission", {})
-    theta_max = float(mission.get("theta_max_deg", 15.0)) * float(mission.get("rho", 1.0))
-    mode = meta.get("versions", {}).get("mode", "?")
     s = _series(log)
-    st, rf, ct, fd = s["state"], s["ref"], s["ctrl"], s["fdd"]
-    fig, axes = plt.subplots(5, 1, figsize=(9, 13), sharex=True)
+    fig, axes = plt.subplots(len(PANELS), 1, figsize=(9, 13), sharex=True)
+    _draw_state(axes[:3], s, _theta_bound_deg(scenario))
+    _draw_pwm(axes[3], s["ctrl"], ModelParams.from_table(scenario.get("model", {})).pwm_max_norm)
+    _draw_loss(axes[4], s["fdd"], s["truth"])
+    _mark_events(axes, s)
+    mode = meta.get("versions", {}).get("mode", "?")
+    fig.suptitle(
+        f"{scenario.get('name', log.stem)} - {mode}   (red dashed: fault; orange: "
+        "detected; red dotted: diagnosed; purple: re-plan)",
+        fontsize=10,
+    )
+    fig.tight_layout()
+    png = out / f"{log.stem}.png"
+    fig.savefig(png, dpi=FIGURE_DPI)
+    drawn = {title: _lines(ax) for ax, title in zip(axes, PANELS, strict=True)}
+    plt.close(fig)
+    summary = json.loads(meta.get("summary", {}).get("json", "null") or "null")
+    summary_path = out / f"{log.stem}.summary.json"
+    summary_path.write_text(json.dumps(summary, indent=2) + "\n")
+    return {
+        "png": str(png),
+        "summary": str(summary_path),
+        "panels": drawn,
+        "steps": len(s["state"]),
+        "finite": bool(np.all(np.isfinite(s["state"]))),
+    }
+
+
+def _theta_bound_deg(scenario: dict[str, Any]) -> float:
+    """The pitch bound the mission planned to, rho * theta_max (SPEC 7.2 defaults)."""
+    mission = scenario.get("mission", {})
+    return float(mission.get("theta_max_deg", 15.0)) * float(mission.get("rho", 1.0))
+
+
+def _draw_state(axes: Any, s: dict[str, Any], theta_max_deg: float) -> None:
+    """Height, pitch and north position against the reference (the paper's Figs. 4-6)."""
+    st, rf = s["state"], s["ref"]
     ax = axes[0]
     ax.plot(st[:, 0], -st[:, 3], label="height")
     ax.plot(rf[:, 0], -rf[:, 3], "--", label="reference")
@@ -87,22 +121,30 @@ def report(log: str | Path, out_dir: str | Path) -> dict[str, Any]:
     ax.plot(st[:, 0], np.degrees(st[:, 4]), label="pitch")
     ax.plot(rf[:, 0], np.degrees(rf[:, 4]), "--", label="reference")
     for sign in (1, -1):
-        ax.axhline(sign * theta_max, color="k", lw=0.8, ls=":", label="bound" if sign > 0 else None)
+        ax.axhline(
+            sign * theta_max_deg, color="k", lw=0.8, ls=":", label="bound" if sign > 0 else None
+        )
     ax.set_ylabel("deg (MAVLink pitch)")
     ax = axes[2]
     ax.plot(st[:, 0], st[:, 1], label="north")
     ax.plot(rf[:, 0], rf[:, 1], "--", label="reference")
     ax.set_ylabel("m")
-    ax = axes[3]
+
+
+def _draw_pwm(ax: Any, ct: np.ndarray, pwm_max_norm: float) -> None:
+    """The commanded PWM per motor and the saturation level (the paper's Figs. 5, 7, 8)."""
     for i in range(4):
         ax.plot(ct[:, 0], ct[:, 1 + i], lw=0.9, label=f"motor {i + 1}")
-    ax.axhline(0.05, color="k", lw=0.8, ls=":", label="saturation")
+    ax.axhline(pwm_max_norm, color="k", lw=0.8, ls=":", label="saturation")
     ax.set_ylabel("normalised PWM")
-    ax = axes[4]
+
+
+def _draw_loss(ax: Any, fd: np.ndarray, truth: dict[int, list[tuple[float, float]]]) -> None:
+    """The estimated loss per motor and, where the log has it, the true one."""
     for i in range(4):
         (line,) = ax.plot(fd[:, 0], fd[:, 1 + i], lw=0.9, label=f"ŵ{i + 1}")
-        if i + 1 in s["truth"]:
-            tw = np.array(s["truth"][i + 1])
+        if i + 1 in truth:
+            tw = np.array(truth[i + 1])
             ax.step(
                 tw[:, 0],
                 tw[:, 1],
@@ -114,32 +156,32 @@ def report(log: str | Path, out_dir: str | Path) -> dict[str, Any]:
             )
     ax.set_ylabel("w")
     ax.set_xlabel("simulation time [s]")
+
+
+def _mark_events(axes: Any, s: dict[str, Any]) -> None:
+    """Titles, the fault's onset and the companion's decisions on every panel."""
     onsets = [t for series in s["truth"].values() for t, w in series if w > 1e-6][:1]
     for ax, title in zip(axes, PANELS, strict=True):
         ax.set_title(title, loc="left", fontsize=10)
         for t in onsets:
-            ax.axvline(t, color="tab:red", ls="--", lw=0.8)
+            ax.axvline(t, color="tab:red", ls="--", lw=0.8, label="_fault")
         for d in s["decisions"]:
             if d["kind"] in MARKS and d["kind"] != "plan":
-                ax.axvline(d["t_s"], color=MARKS[d["kind"]][1], ls=":", lw=1.0)
+                ax.axvline(
+                    d["t_s"], color=MARKS[d["kind"]][1], ls=":", lw=1.0, label=f"_{d['kind']}"
+                )
         ax.grid(alpha=0.3)
         ax.legend(fontsize=7, loc="best", ncol=3)
-    fig.suptitle(
-        f"{scenario.get('name', log.stem)} - {mode}   (red dashed: fault; orange: "
-        "detected; red dotted: diagnosed; purple: re-plan)",
-        fontsize=10,
-    )
-    fig.tight_layout()
-    png = out / f"{log.stem}.png"
-    fig.savefig(png, dpi=90)
-    plt.close(fig)
-    summary = json.loads(meta.get("summary", {}).get("json", "null") or "null")
-    summary_path = out / f"{log.stem}.summary.json"
-    summary_path.write_text(json.dumps(summary, indent=2) + "\n")
-    return {
-        "png": str(png),
-        "summary": str(summary_path),
-        "panels": list(PANELS),
-        "steps": len(st),
-        "finite": bool(np.all(np.isfinite(st)) and math.isfinite(1.0)),
-    }
+
+
+def _lines(ax: Any) -> dict[str, list[float]]:
+    """Each drawn line of a panel: label -> [points, min y, max y, x of the first point]
+    (event marks are labelled ``_kind``; matplotlib keeps them out of the legend)."""
+    drawn: dict[str, list[float]] = {}
+    for line in ax.get_lines():
+        x, y = np.asarray(line.get_xdata(), float), np.asarray(line.get_ydata(), float)
+        key = line.get_label()
+        while key in drawn:  # the two bound lines, several marks of one kind
+            key += "'"
+        drawn[key] = [float(len(y)), float(np.min(y)), float(np.max(y)), float(x[0])]
+    return drawn

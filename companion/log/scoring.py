@@ -13,7 +13,7 @@ from typing import Any
 import numpy as np
 
 from companion.core import StepOutput
-from companion.planning.quadrotor import ITH, IX, IY, IZ
+from companion.state import ITH, POSITION
 
 GOAL_TOLERANCE_M = 0.05
 FINAL_WINDOW_S = 0.25
@@ -48,7 +48,7 @@ class Metrics:
             self.t_r_s = out.t_s
         if self.t_r_s is not None:
             self.saturated_after_tr_s += self.dt_s * at_limit
-        pos = x[[IX, IY, IZ]]
+        pos = x[POSITION]
         if out.t_s >= self.start_at_s:
             err = float(np.linalg.norm(pos - out.reference[0]))
             self.sq_err_sum += err * err

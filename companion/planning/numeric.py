@@ -17,7 +17,8 @@ from companion.errors import InfeasibleError
 from companion.model import ModelParams
 from companion.planning.flat_lti import expected_trajectories, parameterise
 from companion.planning.profile import rest_to_rest
-from companion.planning.quadrotor import IPH, ITH, Limits, pwm_lti
+from companion.planning.quadrotor import Limits, pwm_lti
+from companion.state import IPH, ITH
 
 GRID = 1001
 

@@ -17,9 +17,23 @@ from companion.errors import InfeasibleError
 from companion.model import ModelParams
 from companion.planning.flat_lti import FlatLTI
 from companion.planning.profile import A1_COEFFS, derivative_factors
-
-N_STATES = 12  # x, x', y, y', z, z', theta, theta', phi, phi', psi, psi'
-IX, IVX, IY, IVY, IZ, IVZ, ITH, IDTH, IPH, IDPH, IPS, IDPS = range(N_STATES)
+from companion.state import (
+    IDPH,
+    IDPS,
+    IDTH,
+    IPH,
+    IPS,
+    ITH,
+    IVX,
+    IVY,
+    IVZ,
+    IX,
+    IY,
+    IZ,
+    N_STATES,
+    POSITION,
+    VELOCITY,
+)
 
 # Appendix A: the extrema of u_i*(t) occur where the fifth derivative of (A.1) vanishes.
 TAU_A5 = (0.5 * (1 - sqrt(3 / 7 - 2 / 35 * sqrt(30))), 0.5 * (1 + sqrt(3 / 7 - 2 / 35 * sqrt(30))))
@@ -87,8 +101,8 @@ def reference_state(p: ModelParams, derivs: np.ndarray) -> np.ndarray:
     """
     g = p.gravity_mps2
     x = np.zeros(N_STATES)
-    x[[IX, IY, IZ]] = derivs[0]
-    x[[IVX, IVY, IVZ]] = derivs[1]
+    x[POSITION] = derivs[0]
+    x[VELOCITY] = derivs[1]
     x[ITH], x[IDTH] = derivs[2, 0] / g, derivs[3, 0] / g
     x[IPH], x[IDPH] = -derivs[2, 1] / g, -derivs[3, 1] / g
     return x

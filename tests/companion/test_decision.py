@@ -20,8 +20,9 @@ from companion.decision import (
 )
 from companion.model import ModelParams
 from companion.planning.planner import plan_rest_to_rest
-from companion.planning.quadrotor import N_STATES, Limits, reserve_share
+from companion.planning.quadrotor import Limits, reserve_share
 from companion.planning.trajectory import Trajectory
+from companion.state import N_STATES
 from companion.stopping import StoppingReference
 
 P = ModelParams()

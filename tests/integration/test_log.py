@@ -8,6 +8,7 @@ import signal
 import subprocess
 import sys
 import time
+import tomllib
 from pathlib import Path
 from typing import Any
 
@@ -180,19 +181,44 @@ def test_tlog_export_reads_back_with_pymavlink(sitl_factory: Any, tmp_path: Path
 
 
 def test_report_draws_the_papers_panels(sitl_factory: Any, tmp_path: Path) -> None:
+    """The figure shows the log's own numbers: each panel's lines checked against the
+    flight's summary and the scenario (SATURATING: 30 % on motor 2 at 4 s, ftc+replan)."""
     import matplotlib.image
 
-    log, _ = recorded_flight(sitl_factory, tmp_path)
-    r = qball_ftc("report", str(log), "--out", str(tmp_path / "rep"))
-    assert r.returncode == 0, r.stderr
-    info = json.loads(r.stdout)
-    assert info["panels"] == [
+    log, r = recorded_flight(sitl_factory, tmp_path)
+    rep = qball_ftc("report", str(log), "--out", str(tmp_path / "rep"))
+    assert rep.returncode == 0, rep.stderr
+    info = json.loads(rep.stdout)
+    panels = info["panels"]
+    assert list(panels) == [
         "Height",
         "Pitch",
         "Position north",
         "Motor PWM",
         "Loss of effectiveness",
     ]
+    steps = r["steps"]
+    pwm = panels["Motor PWM"]
+    for i in range(4):  # every period, peaking where the companion says it peaked
+        n, _, peak, _ = pwm[f"motor {i + 1}"]
+        assert n == steps
+        assert peak == pytest.approx(r["peak_pwm"][i], abs=1e-12)
+    assert pwm["saturation"][1:3] == [0.05, 0.05]
+    height = panels["Height"]["height"]
+    assert height[0] == steps and 0.3 < height[1] < height[2] < 0.7  # hovering near 0.5 m
+    mission = tomllib.loads(SATURATING.read_text())["mission"]
+    bound = panels["Pitch"]["bound"]  # rho * theta_max, as planned
+    assert bound[1] == bound[2] == pytest.approx(mission["theta_max_deg"] * mission["rho"])
+    north = panels["Position north"]["reference"]
+    assert north[1] == pytest.approx(mission["goal_ned_m"][0], abs=1e-6)  # the move is drawn
+    loss = panels["Loss of effectiveness"]
+    assert loss["w2 true"][2] == pytest.approx(0.3) and loss["w1 true"][2] == 0.0
+    assert loss["ŵ2"][2] > 0.2 > loss["ŵ1"][2]
+    marks = panels["Loss of effectiveness"]
+    assert marks["_fault"][3] == pytest.approx(4.0, abs=0.01)
+    assert marks["_fault_detected"][3] == pytest.approx(r["detected_at_s"], abs=1e-9)
+    assert marks["_fault_diagnosed"][3] == pytest.approx(r["diagnosed_at_s"], abs=1e-9)
+    assert "_replan" in marks
     img = matplotlib.image.imread(info["png"])
     assert img.shape[0] > 1000 and img.shape[1] > 700  # five stacked panels
     assert json.loads(Path(info["summary"]).read_text())["diagnosed_motor"] == 2

@@ -5,11 +5,11 @@ from typing import Any
 import numpy as np
 import pytest
 
+from companion.pwm import pwm_norm_to_us
 from sitl.endpoint import PlantEndpoint, TimeMode
 from sitl.mav import mavlink, new_codec
 from sitl.plant import Plant
 from sitl.scenario import PlantScenario, SitlOptions
-from sitl.wire import pwm_norm_to_us
 
 ADDR = ("127.0.0.1", 50000)
 
@@ -40,7 +40,7 @@ class Client:
 
 
 def hover_us(ep: PlantEndpoint) -> int:
-    return pwm_norm_to_us(ep.plant.params.hover_pwm_norm, 0.05)
+    return pwm_norm_to_us(np.array([ep.plant.params.hover_pwm_norm]), 0.05)[0]
 
 
 def fly(ep: PlantEndpoint, pwm_us: tuple[int, ...], steps: int) -> tuple[Any, Any]:

@@ -1,4 +1,9 @@
-"""Frame mapping (SPEC 2.2) both ways, PWM mapping and clamping, 32-bit time."""
+"""Frame mapping (SPEC 2.2) both ways, PWM mapping and clamping, 32-bit time.
+
+What the signs mean physically (nose down flies north, right wing down flies east, NED yaw
+clockwise from above) is checked on the plant in test_endpoint.py; that both sides of the
+wire use the same copies is tests/test_wire_contract.py.
+"""
 
 import math
 
@@ -15,14 +20,11 @@ finite = st.floats(-1e3, 1e3, allow_nan=False)
 @given(finite, finite, finite)
 def test_position_round_trip(x: float, y: float, z: float) -> None:
     assert frames.ned_to_xyz(*frames.xyz_to_ned(x, y, z)) == (x, y, z)
-    n, e, d = frames.xyz_to_ned(x, y, z)
-    assert (n, e, d) == (x, -y, -z)
 
 
 @given(finite, finite, finite)
 def test_euler_round_trip(theta: float, phi: float, psi: float) -> None:
     roll, pitch, yaw = frames.paper_to_mav_euler(theta, phi, psi)
-    assert (roll, pitch, yaw) == (phi, -theta, -psi)
     assert frames.mav_to_paper_euler(roll, pitch, yaw) == (theta, phi, psi)
 
 
@@ -57,13 +59,7 @@ def test_pwm_mapping_and_clamping(us: float, norm: float, clamped: bool) -> None
     assert was_clamped is clamped
 
 
-@given(st.integers(1000, 2000))
-def test_pwm_round_trip(us: int) -> None:
-    assert wire.pwm_norm_to_us(wire.pwm_us_to_norm(us, 0.05)[0], 0.05) == us
-
-
-def test_time_usec_wraps_and_unwraps() -> None:
-    t = (1 << 32) + 12_345  # just after the ~71.6 min wrap
-    assert wire.time_usec_u32(t) == 12_345
-    assert wire.unwrap_u32(12_345, t - 5_000) == t
-    assert wire.unwrap_u32((1 << 32) - 5_000, t) == (1 << 32) - 5_000
+def test_time_stamps_wrap_at_32_bits() -> None:
+    t_us = (1 << 32) + 12_345  # just after SERVO_OUTPUT_RAW.time_usec's ~71.6 min wrap
+    assert wire.u32(t_us) == 12_345
+    assert wire.u32((1 << 32) - 1) == (1 << 32) - 1

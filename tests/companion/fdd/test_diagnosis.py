@@ -59,3 +59,33 @@ def test_no_new_detection_while_the_estimates_are_not_trusted() -> None:
     for k in range(200):
         d.update(k * DT, np.array([0.0, 0.5, 0.0, 0.0]), trusted=False)
     assert d.phase is Phase.HEALTHY and not d.history
+
+
+@pytest.mark.parametrize("samples", [9, 10])
+def test_detection_needs_ten_samples_above_the_threshold(samples: int) -> None:
+    """The rule's persistence (docs/FDD.md: 10 samples of ŵ above 0.08), exercised rather
+    than read: nine samples above the threshold detect nothing, ten detect."""
+    d = Diagnoser(DiagnosisConfig())
+    phases = [d.update(k * DT, np.array([0.0, 0.081, 0.0, 0.0])) for k in range(samples)]
+    phases.append(d.update(samples * DT, np.zeros(4)))
+    detected = [k for k, ph in enumerate(phases) if ph is Phase.DETECTED]
+    assert detected == ([9] if samples == 10 else [])
+    below = Diagnoser(DiagnosisConfig())
+    assert all(below.update(k * DT, np.full(4, 0.079)) is None for k in range(50))
+
+
+def test_identification_ends_100_samples_after_detection_at_the_latest() -> None:
+    """SPEC 3.3: diagnosed within 100 samples, even if the estimate never settles."""
+    d = Diagnoser(DiagnosisConfig())
+    k, phase = 0, None
+    while phase is not Phase.DETECTED:
+        phase = d.update(k * DT, np.array([0.0, 0.3, 0.0, 0.0]))
+        k += 1
+    t_detect = (k - 1) * DT
+    n = 0
+    while phase is not Phase.DIAGNOSED:  # an estimate that keeps drifting never settles
+        n += 1
+        phase = d.update((k + n) * DT, np.array([0.0, 0.3 + 0.002 * n, 0.0, 0.0]))
+    assert n == 100
+    assert d.diagnosis is not None and d.diagnosis.t_detect_s == t_detect
+    assert d.diagnosis.motors == (2,)
