@@ -80,11 +80,7 @@ def load(path: str | Path) -> CompanionScenario:
 
 
 def parse(data: dict[str, Any]) -> CompanionScenario:
-    for key in data:
-        if key not in TOP_LEVEL:
-            raise ConfigError(
-                f"unknown top-level field '{key}' (known: {', '.join(sorted(TOP_LEVEL))})"
-            )
+    _known(data, TOP_LEVEL, "unknown top-level field")
     name = data.get("name", "default")
     if not isinstance(name, str):
         raise ConfigError(f"name must be a string, got {name!r}")
@@ -98,62 +94,73 @@ def parse(data: dict[str, Any]) -> CompanionScenario:
     where = "model" if "model" in data else "vehicle"
     model = ModelParams.from_table(_table(model_table, where), where)
     comp = _table(data.get("companion", {}), "companion")
-    known = (
-        "mode",
-        "lqr",
-        "fdd",
-        "replan",
-        "stop_omega_radps",
-        "replan_hold_s",
-        "ftc_delay_s",
-        "bumpless",
-        "pwm_reserve",
-        "stop",
-    )
-    for key in comp:
-        if key not in known:
-            raise ConfigError(
-                f"[companion] unknown field '{key}' (known: {', '.join(sorted(known))})"
-            )
-    fdd = _table(comp.get("fdd", {}), "companion.fdd")
-    ukf_fields = set(UkfConfig.__dataclass_fields__)
-    diag_fields = set(DiagnosisConfig.__dataclass_fields__)
-    for key in fdd:
-        if key not in ukf_fields | diag_fields:
-            names = ", ".join(sorted(ukf_fields | diag_fields))
-            raise ConfigError(f"[companion.fdd] unknown field '{key}' (known: {names})")
-    strategy = _choice(Strategy, comp, "replan", "auto")
-    omega = _number(comp, "stop_omega_radps", "[companion] stop_omega_radps", 1.0)
-    hold = _number(comp, "replan_hold_s", "[companion] replan_hold_s", 2.0)
+    _known(comp, COMPANION_FIELDS, "[companion] unknown field")
+    ukf, diagnosis = _fdd(_table(comp.get("fdd", {}), "companion.fdd"))
     delay = _number(comp, "ftc_delay_s", "[companion] ftc_delay_s", 0.0)
-    reserve = _number(comp, "pwm_reserve", "[companion] pwm_reserve", ReplanConfig.pwm_reserve)
-    if not 0.0 <= reserve < 1.0:
-        raise ConfigError(f"[companion] pwm_reserve must be in [0, 1), got {reserve}")
-    stop = _choice(StopKind, comp, "stop", StopKind.LEAST_SNAP.value)
     bumpless = comp.get("bumpless", True)
     if not isinstance(bumpless, bool):
         raise ConfigError(f"[companion] bumpless must be true or false, got {bumpless!r}")
-    if omega <= 0 or hold < 0 or delay < 0:
-        raise ConfigError(
-            "[companion] stop_omega_radps must be > 0, replan_hold_s and ftc_delay_s >= 0"
-        )
-    mode = _choice(Mode, comp, "mode", "nominal")
+    if delay < 0:
+        raise ConfigError(f"[companion] ftc_delay_s must be >= 0, got {delay}")
     return CompanionScenario(
         name=name,
         duration_s=duration,
         seed=seed,
         model=model,
         mission=_mission(_table(data.get("mission", {}), "mission")),
-        mode=mode,
+        mode=_choice(Mode, comp, "mode", "nominal"),
         lqr=LqrWeights.from_table(_table(comp.get("lqr", {}), "companion.lqr")),
-        ukf=_positive_fields(UkfConfig, {k: v for k, v in fdd.items() if k in ukf_fields}),
-        diagnosis=_positive_fields(
-            DiagnosisConfig, {k: v for k, v in fdd.items() if k in diag_fields}
-        ),
-        replan=ReplanConfig(strategy, omega, hold, reserve, stop),
+        ukf=ukf,
+        diagnosis=diagnosis,
+        replan=_replan(comp),
         ftc_delay_s=delay,
         bumpless=bumpless,
     )
+
+
+COMPANION_FIELDS = (
+    "mode",
+    "lqr",
+    "fdd",
+    "replan",
+    "stop_omega_radps",
+    "replan_hold_s",
+    "ftc_delay_s",
+    "bumpless",
+    "pwm_reserve",
+    "stop",
+)
+
+
+def _known(table: dict[str, Any], known: Any, what: str) -> None:
+    """Refuse the first field of ``table`` that is not in ``known``, naming the known ones."""
+    for key in table:
+        if key not in known:
+            raise ConfigError(f"{what} '{key}' (known: {', '.join(sorted(known))})")
+
+
+def _fdd(table: dict[str, Any]) -> tuple[UkfConfig, DiagnosisConfig]:
+    """``[companion.fdd]``: the estimator's and the decision rule's fields, in one table."""
+    ukf_fields = set(UkfConfig.__dataclass_fields__)
+    diag_fields = set(DiagnosisConfig.__dataclass_fields__)
+    _known(table, ukf_fields | diag_fields, "[companion.fdd] unknown field")
+    ukf = _positive_fields(UkfConfig, {k: v for k, v in table.items() if k in ukf_fields})
+    diag = _positive_fields(DiagnosisConfig, {k: v for k, v in table.items() if k in diag_fields})
+    return ukf, diag
+
+
+def _replan(comp: dict[str, Any]) -> ReplanConfig:
+    """The decision module's fields of ``[companion]``."""
+    strategy = _choice(Strategy, comp, "replan", "auto")
+    omega = _number(comp, "stop_omega_radps", "[companion] stop_omega_radps", 1.0)
+    hold = _number(comp, "replan_hold_s", "[companion] replan_hold_s", 2.0)
+    reserve = _number(comp, "pwm_reserve", "[companion] pwm_reserve", ReplanConfig.pwm_reserve)
+    if not 0.0 <= reserve < 1.0:
+        raise ConfigError(f"[companion] pwm_reserve must be in [0, 1), got {reserve}")
+    stop = _choice(StopKind, comp, "stop", StopKind.LEAST_SNAP.value)
+    if omega <= 0 or hold < 0:
+        raise ConfigError("[companion] stop_omega_radps must be > 0, replan_hold_s >= 0")
+    return ReplanConfig(strategy, omega, hold, reserve, stop)
 
 
 def _positive_fields(cls: Any, values: dict[str, Any]) -> Any:

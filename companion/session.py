@@ -109,6 +109,11 @@ class Session:
             self._latency_ns.append(time.perf_counter_ns() - t_in)
             step += 1
             t_ms, x = self._await_state(t_ms + self._step_ms if self.lockstep else None, frame)
+        self.last_summary = self._summary(t_ms, wall0)
+        return self.last_summary
+
+    def _summary(self, t_ms: int, wall0: float) -> dict[str, Any]:
+        """The mode's record of ``summary.json`` (SPEC 7.3) and the link's counters."""
         summary = self.metrics.summary(t_ms / 1000.0)
         plan = self.core.mission.plan
         summary.update(
@@ -129,7 +134,6 @@ class Session:
                 **_latency_fields(self._latency_ns),
             }
         )
-        self.last_summary = summary
         return summary
 
     def _diagnosis_fields(self) -> dict[str, Any]:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import argparse
 import dataclasses
 import json
 import math
@@ -72,13 +73,7 @@ def build_parser() -> Parser:
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(join_negative_values(sys.argv[1:] if argv is None else argv))
     try:
-        sc = scenario_mod.load(args.scenario) if args.scenario else scenario_mod.CompanionScenario()
-        if args.mode:
-            sc = dataclasses.replace(sc, mode=scenario_mod.Mode(args.mode))
-        if args.duration_s is not None:
-            if not (math.isfinite(args.duration_s) and args.duration_s > 0):
-                raise ConfigError(f"--duration-s must be > 0, got {args.duration_s}")
-            sc = dataclasses.replace(sc, duration_s=args.duration_s)
+        sc = _scenario(args)
         if parse_url(args.plant)[0] != "udpout":
             raise ConfigError(
                 f"--plant {args.plant!r}: the companion connects: use udpout:HOST:PORT"
@@ -86,28 +81,13 @@ def main(argv: list[str] | None = None) -> int:
         core = CompanionCore(sc)
         plant = open_link(args.plant)
         gcs_link = open_link(args.gcs) if args.gcs else None
+        recorder = _recorder(args, sc) if args.record else None
     except ConfigError as exc:
         print(f"qball-companion: error: {exc}", file=sys.stderr)
         return 2
     if isinstance(gcs_link, UdpServerLink):
         host, port = gcs_link.address
         print(f"qball-companion: ground station on udpin:{host}:{port}", flush=True)
-    recorder = None
-    if args.record:
-        try:
-            text = Path(args.scenario).read_text() if args.scenario else ""
-            recorder = Recorder(
-                args.record,
-                text,
-                {
-                    "mode": sc.mode.value,
-                    "qball-ftc": __version__,
-                    "clock": "realtime" if args.realtime else "lockstep",
-                },
-            )
-        except ConfigError as exc:
-            print(f"qball-companion: error: {exc}", file=sys.stderr)
-            return 2
     session = Session(core, plant, None, lockstep=not args.realtime, recorder=recorder)
     if gcs_link is not None:
         link = gcs_link if recorder is None else RecordingLink(gcs_link, recorder, session.log_ns)
@@ -130,6 +110,34 @@ def main(argv: list[str] | None = None) -> int:
             gcs_link.close()
         if recorder is not None:
             recorder.close(_loggable(session.last_summary) if session.last_summary else None)
+    _write_result(args, summary)
+    return 130 if summary["interrupted"] else 0
+
+
+def _scenario(args: argparse.Namespace) -> scenario_mod.CompanionScenario:
+    """The scenario file (or the defaults) with the command line's overrides."""
+    sc = scenario_mod.load(args.scenario) if args.scenario else scenario_mod.CompanionScenario()
+    if args.mode:
+        sc = dataclasses.replace(sc, mode=scenario_mod.Mode(args.mode))
+    if args.duration_s is not None:
+        if not (math.isfinite(args.duration_s) and args.duration_s > 0):
+            raise ConfigError(f"--duration-s must be > 0, got {args.duration_s}")
+        sc = dataclasses.replace(sc, duration_s=args.duration_s)
+    return sc
+
+
+def _recorder(args: argparse.Namespace, sc: scenario_mod.CompanionScenario) -> Recorder:
+    """The MCAP log of this run, with the scenario's text and what produced it."""
+    text = Path(args.scenario).read_text() if args.scenario else ""
+    versions = {
+        "mode": sc.mode.value,
+        "qball-ftc": __version__,
+        "clock": "realtime" if args.realtime else "lockstep",
+    }
+    return Recorder(args.record, text, versions)
+
+
+def _write_result(args: argparse.Namespace, summary: dict[str, Any]) -> None:
     if args.result:
         Path(args.result).write_text(json.dumps(_json_safe(summary), indent=2) + "\n")
     if not args.quiet:
@@ -138,7 +146,6 @@ def main(argv: list[str] | None = None) -> int:
             f"{summary['goal_reached']}, final error {summary['final_error_m'] * 100:.2f} cm",
             flush=True,
         )
-    return 130 if summary["interrupted"] else 0
 
 
 def _loggable(record: dict[str, Any]) -> dict[str, Any]:

@@ -19,6 +19,7 @@ import os
 import pickle
 import signal
 import struct
+from collections.abc import Iterator
 from importlib import metadata as importlib_metadata
 from pathlib import Path
 from typing import Any
@@ -121,67 +122,83 @@ def _writer_main(
     path: str, fd: int, write_fd: int, scenario_text: str, info: dict[str, str]
 ) -> None:
     """The writer process: pipe in, MCAP out."""
-    from mcap.writer import CompressionType, Writer
-
     os.close(write_fd)  # else the pipe never reports the loop's end
     _leave_the_loops_cpu()
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C stops the loop; this drains, ends
     signal.signal(signal.SIGTERM, signal.SIG_IGN)
 
     with open(path, "wb") as f, os.fdopen(fd, "rb", buffering=0) as pipe:
-        w = Writer(f, chunk_size=64 * 1024, compression=CompressionType.LZ4)
-        w.start(profile="", library=f"qball-ftc {info.get('qball-ftc', '')}")
-        ids = {}
-        for key, (topic, encoding, schema, meta) in CHANNELS.items():
-            sid = (
-                w.register_schema(schema["title"], "jsonschema", json.dumps(schema).encode())
-                if (schema)
-                else 0
-            )
-            ids[key] = w.register_channel(topic, encoding, sid, meta)
-        w.add_metadata("scenario", {"toml": scenario_text})
-        w.add_metadata("versions", info)
+        w, ids = _start(f, scenario_text, info)
         seq: dict[str, int] = {}
         last_flush_ns: int | None = None
         tail: dict[str, Any] | None = None
-        while tail is None:
-            head = _read_exact(pipe, _LEN.size)
-            if head is None:
-                break  # the loop's process is gone: keep what arrived, index it
-            body = _read_exact(pipe, _LEN.unpack(head)[0])
-            if body is None:
-                break
-            for key, log_ns, pub_ns, payload in pickle.loads(body):
-                if key == "close":
-                    tail = payload
-                    continue
-                records = (
-                    build_views(log_ns, pub_ns, payload) if key == "step" else [(key, payload)]
-                )
-                for k, p in records:
-                    data = (
-                        p if isinstance(p, bytes) else json.dumps(p, separators=(",", ":")).encode()
-                    )
-                    seq[k] = seq.get(k, 0) + 1
-                    w.add_message(ids[k], log_ns, data, pub_ns, seq[k])
-                # Flush on log time: the wall clock in real time, simulation time in
-                # lockstep (faster than the wall, and the same chunks in every run).
-                if last_flush_ns is None:
-                    last_flush_ns = log_ns
-                elif log_ns - last_flush_ns >= FLUSH_PERIOD_NS:
-                    w.flush()
-                    last_flush_ns = log_ns
+        for key, log_ns, pub_ns, payload in _records(pipe):
+            if key == "close":
+                tail = payload
+                continue
+            records = build_views(log_ns, pub_ns, payload) if key == "step" else [(key, payload)]
+            for k, p in records:
+                data = p if isinstance(p, bytes) else json.dumps(p, separators=(",", ":")).encode()
+                seq[k] = seq.get(k, 0) + 1
+                w.add_message(ids[k], log_ns, data, pub_ns, seq[k])
+            # Flush on log time: the wall clock in real time, simulation time in
+            # lockstep (faster than the wall, and the same chunks in every run).
+            if last_flush_ns is None:
+                last_flush_ns = log_ns
+            elif log_ns - last_flush_ns >= FLUSH_PERIOD_NS:
+                w.flush()
+                last_flush_ns = log_ns
         if tail is not None:
-            if tail["summary"] is not None:
-                w.add_metadata("summary", {"json": json.dumps(tail["summary"])})
-            w.add_metadata(
-                "recorder",
-                {
-                    "dropped_records": str(tail["dropped_records"]),
-                    **{f"count.{k}": str(v) for k, v in tail["counts"].items()},
-                },
-            )
+            _add_tail(w, tail)
         w.finish()
+
+
+def _start(f: Any, scenario_text: str, info: dict[str, str]) -> tuple[Any, dict[str, int]]:
+    """An MCAP writer with every channel of SPEC 7.4 registered and the run's metadata."""
+    from mcap.writer import CompressionType, Writer
+
+    w = Writer(f, chunk_size=64 * 1024, compression=CompressionType.LZ4)
+    w.start(profile="", library=f"qball-ftc {info.get('qball-ftc', '')}")
+    ids = {}
+    for key, (topic, encoding, schema, meta) in CHANNELS.items():
+        sid = (
+            w.register_schema(schema["title"], "jsonschema", json.dumps(schema).encode())
+            if (schema)
+            else 0
+        )
+        ids[key] = w.register_channel(topic, encoding, sid, meta)
+    w.add_metadata("scenario", {"toml": scenario_text})
+    w.add_metadata("versions", info)
+    return w, ids
+
+
+def _records(pipe: Any) -> Iterator[tuple[str, int, int, Any]]:
+    """Every record the loop sent, batch by batch, up to the batch that closes the log; if
+    the loop's process is gone first, what arrived (the log is indexed all the same)."""
+    while True:
+        head = _read_exact(pipe, _LEN.size)
+        if head is None:
+            return
+        body = _read_exact(pipe, _LEN.unpack(head)[0])
+        if body is None:
+            return
+        batch = pickle.loads(body)
+        yield from batch
+        if any(record[0] == "close" for record in batch):
+            return
+
+
+def _add_tail(w: Any, tail: dict[str, Any]) -> None:
+    """The flight's summary and the recorder's own counts, as metadata at the end."""
+    if tail["summary"] is not None:
+        w.add_metadata("summary", {"json": json.dumps(tail["summary"])})
+    w.add_metadata(
+        "recorder",
+        {
+            "dropped_records": str(tail["dropped_records"]),
+            **{f"count.{k}": str(v) for k, v in tail["counts"].items()},
+        },
+    )
 
 
 def _read_exact(pipe: Any, n: int) -> bytes | None:
