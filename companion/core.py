@@ -21,6 +21,7 @@ from companion.mission import Mission
 from companion.model import ModelParams
 from companion.planning.quadrotor import feedforward_wrench, mixer, reference_state
 from companion.pwm import quantize
+from companion.safety import CrashDetector
 from companion.scenario import CompanionScenario, Mode
 from companion.state import IDPH, IDTH, IPH, ITH, IZ, POSITION, VELOCITY
 
@@ -76,6 +77,7 @@ class CompanionCore:
         self.controller = LqrController(scenario.model, design(scenario.model, scenario.lqr))
         self.estimator = FaultEstimator(scenario.model, scenario.ukf)
         self.diagnoser = Diagnoser(scenario.diagnosis)
+        self.crash = CrashDetector(scenario.crash)
         self.gamma_hat: tuple[float, float, float, float] | None = None
         self.replanned = False
         self._applied: Diagnosis | None = None  # the diagnosis the compensation follows
@@ -109,13 +111,17 @@ class CompanionCore:
         pwm_cmd = terms.pwm_nom
         if self.gamma_hat is not None:
             pwm_cmd = terms.pwm_nom / np.asarray(self.gamma_hat)  # (33)-(34): u_i = u_nom,i / γ̂_i
+        crash = self.crash.update(t_s, x, x_ref)
+        if crash is not None:
+            events.append(Event(t_s, EventKind.CRASH, f"crash: motors cut ({crash})"))
+        if self.crash.reason is not None:  # lost control: never spin up a vehicle on its back
+            pwm_cmd = np.zeros(4)
         pwm, clipped = saturate(pwm_cmd, p.pwm_max_norm)
         pwm = quantize(pwm, p.pwm_max_norm)
         self.estimator.commanded(pwm)
         self._last_pwm = pwm
-        self.controller.integrate(
-            x, x_ref, bool(clipped.any()), min(max(dt, 0.0), MAX_INTEGRATION_STEP_S)
-        )
+        hold = bool(clipped.any()) or self.crash.reason is not None  # anti-windup, or cut
+        self.controller.integrate(x, x_ref, hold, min(max(dt, 0.0), MAX_INTEGRATION_STEP_S))
         return StepOutput(
             t_s,
             pwm,

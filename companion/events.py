@@ -18,6 +18,7 @@ class EventKind(enum.Enum):
     CONTINUE = "continue"  # (28) holds over the remaining reference
     REPLAN = "replan"  # (28) fails (or the move had not started): a new reference
     ESTIMATOR_RESET = "estimator_reset"
+    CRASH = "crash"  # the crash rule fired: motors cut for the rest of the flight
 
 
 @dataclass(frozen=True)

@@ -10,6 +10,7 @@ import enum
 import math
 import tomllib
 from dataclasses import dataclass, field
+from importlib import resources
 from pathlib import Path
 from typing import Any
 
@@ -19,6 +20,7 @@ from companion.errors import ConfigError
 from companion.fdd.diagnosis import DiagnosisConfig
 from companion.fdd.ukf import UkfConfig
 from companion.model import ModelParams
+from companion.safety import CrashRule
 
 TOP_LEVEL = {
     "name", "duration_s", "seed", "vehicle", "model", "mission", "faults", "sensors",
@@ -61,6 +63,30 @@ class CompanionScenario:
     replan: ReplanConfig = field(default_factory=ReplanConfig)
     ftc_delay_s: float = 0.0  # t_r - t_d (the paper waited 100 samples, 0.5 s)
     bumpless: bool = True  # hand over to the compensated law without a jump at t_r
+    crash: CrashRule = field(default_factory=CrashRule)
+
+
+SHIPPED = resources.files("companion") / "scenarios"  # package data: in the wheel too
+
+
+def shipped_names() -> tuple[str, ...]:
+    """The scenarios that come with the package (``paper-fig8``, ...)."""
+    return tuple(
+        sorted(p.name[: -len(".toml")] for p in SHIPPED.iterdir() if p.name.endswith(".toml"))
+    )
+
+
+def find(name_or_path: str | Path) -> Path:
+    """A scenario file: a path as given, or a shipped scenario by name (``paper-lab``)."""
+    path = Path(name_or_path)
+    if path.exists() or path.suffix == ".toml" or len(path.parts) > 1:
+        return path  # a file the user named (load reports if it cannot be read)
+    if str(name_or_path) in shipped_names():
+        return Path(str(SHIPPED / f"{name_or_path}.toml"))
+    raise ConfigError(
+        f"scenario {name_or_path}: no such file, nor a shipped scenario "
+        f"({', '.join(shipped_names())})"
+    )
 
 
 def load(path: str | Path) -> CompanionScenario:
@@ -115,6 +141,9 @@ def parse(data: dict[str, Any]) -> CompanionScenario:
         replan=_replan(comp),
         ftc_delay_s=delay,
         bumpless=bumpless,
+        crash=_positive_fields(
+            CrashRule, _table(comp.get("crash", {}), "companion.crash"), "companion.crash"
+        ),
     )
 
 
@@ -129,6 +158,7 @@ COMPANION_FIELDS = (
     "bumpless",
     "pwm_reserve",
     "stop",
+    "crash",
 )
 
 
@@ -144,8 +174,12 @@ def _fdd(table: dict[str, Any]) -> tuple[UkfConfig, DiagnosisConfig]:
     ukf_fields = set(UkfConfig.__dataclass_fields__)
     diag_fields = set(DiagnosisConfig.__dataclass_fields__)
     _known(table, ukf_fields | diag_fields, "[companion.fdd] unknown field")
-    ukf = _positive_fields(UkfConfig, {k: v for k, v in table.items() if k in ukf_fields})
-    diag = _positive_fields(DiagnosisConfig, {k: v for k, v in table.items() if k in diag_fields})
+    ukf = _positive_fields(
+        UkfConfig, {k: v for k, v in table.items() if k in ukf_fields}, "companion.fdd"
+    )
+    diag = _positive_fields(
+        DiagnosisConfig, {k: v for k, v in table.items() if k in diag_fields}, "companion.fdd"
+    )
     return ukf, diag
 
 
@@ -163,16 +197,17 @@ def _replan(comp: dict[str, Any]) -> ReplanConfig:
     return ReplanConfig(strategy, omega, hold, reserve, stop)
 
 
-def _positive_fields(cls: Any, values: dict[str, Any]) -> Any:
+def _positive_fields(cls: Any, values: dict[str, Any], where: str) -> Any:
     """A config dataclass from a table of positive numbers (integers where the default is)."""
+    _known(values, cls.__dataclass_fields__, f"[{where}] unknown field")
     out = {}
     for key, v in values.items():
         default = cls.__dataclass_fields__[key].default
         kind = int if isinstance(default, int) else float
         if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v) or v <= 0:
-            raise ConfigError(f"[companion.fdd] {key} must be a positive number, got {v!r}")
+            raise ConfigError(f"[{where}] {key} must be a positive number, got {v!r}")
         if kind is int and v != int(v):
-            raise ConfigError(f"[companion.fdd] {key} must be an integer, got {v!r}")
+            raise ConfigError(f"[{where}] {key} must be an integer, got {v!r}")
         out[key] = kind(v)
     return cls(**out)
 

@@ -23,7 +23,6 @@ from companion import scenario as scenario_mod
 from companion.errors import ConfigError
 from companion.log.report import report
 
-SCENARIOS = Path(__file__).resolve().parents[2] / "scenarios"  # the repository's
 DEMO_SCENARIOS = ("paper-fig8", "saturating", "paper-lab")
 STARTUP_S = 30.0
 
@@ -35,7 +34,13 @@ def add_parsers(sub: Any) -> None:
         description="Start qball-sitl and qball-companion over loopback UDP, fly "
         "the scenario in each mode, write DIR/summary.json and print a table.",
     )
-    run.add_argument("--scenario", required=True, metavar="FILE")
+    run.add_argument(
+        "--scenario",
+        required=True,
+        metavar="FILE|NAME",
+        help="a scenario file, or a shipped one by name: "
+        + ", ".join(scenario_mod.shipped_names()),
+    )
     run.add_argument("--out", required=True, metavar="DIR")
     run.add_argument(
         "--mode",
@@ -64,28 +69,33 @@ def _demo(args: argparse.Namespace) -> int:
     rc = 0
     for name in DEMO_SCENARIOS:
         print(f"### {name}", flush=True)
-        rc |= fly(SCENARIOS / f"{name}.toml", Path(args.out) / name, modes, False, args.quiet)
+        rc |= fly(scenario_mod.find(name), Path(args.out) / name, modes, False, args.quiet)
     return rc
 
 
 def _run(args: argparse.Namespace) -> int:
-    scenario = Path(args.scenario)
-    sc = scenario_mod.load(scenario)  # a bad file stops here with one line
+    scenario = scenario_mod.find(args.scenario)
+    sc = scenario_mod.load(scenario)  # a bad file stops here with one line, before --out
     modes = args.mode or [sc.mode.value]
     return fly(scenario, Path(args.out), modes, args.realtime, args.quiet)
 
 
 def fly(scenario: Path, out: Path, modes: list[str], realtime: bool, quiet: bool) -> int:
+    created = not out.exists()
     try:
         out.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
         raise ConfigError(f"--out {out}: cannot create ({exc.strerror})") from None
     results: dict[str, Any] = {}
-    for mode in modes:
-        if not quiet:
-            print(f"== {mode} ==", flush=True)
-        results[mode] = _fly_one(scenario, out, mode, realtime, quiet)
-        (out / "summary.json").write_text(json.dumps(results, indent=2) + "\n")
+    try:
+        for mode in modes:
+            if not quiet:
+                print(f"== {mode} ==", flush=True)
+            results[mode] = _fly_one(scenario, out, mode, realtime, quiet)
+            (out / "summary.json").write_text(json.dumps(results, indent=2) + "\n")
+    finally:
+        if created and not any(out.iterdir()):  # nothing flew: leave nothing behind
+            out.rmdir()
     print(table(results))
     print(f"summary: {out / 'summary.json'}")
     return 0 if all(r.get("ok") for r in results.values()) else 1
@@ -199,6 +209,13 @@ def _sat_after(values: list[float] | None) -> str:
     return "-" if values is None else " ".join(f"{v:.2f}" for v in values)
 
 
+def _goal(r: dict[str, Any]) -> str:
+    """``yes``, ``no``, or ``crash`` when the crash rule cut the motors (SPEC 4)."""
+    if r.get("crashed"):
+        return "crash"
+    return "yes" if r["goal_reached"] else "no"
+
+
 def table(results: dict[str, Any]) -> str:
     """The comparison table of SPEC 3.6."""
     head = (
@@ -213,7 +230,7 @@ def table(results: dict[str, Any]) -> str:
             lines.append(f"{mode:<11} failed: {r.get('error')}")
             continue
         lines.append(
-            f"{mode:<11} {'yes' if r['goal_reached'] else 'no':<5} "
+            f"{mode:<11} {_goal(r):<5} "
             f"{_fmt(r['mission_time_s'], '9.2f')} {_fmt(r['final_error_m'] * 100, '8.2f')} "
             f"{_fmt(r['rmse_m'] * 100, '7.2f')} "
             f"{' '.join(f'{v:.4f}' for v in r['peak_pwm']):<31} "

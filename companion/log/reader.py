@@ -2,12 +2,14 @@
 
 from __future__ import annotations
 
+import contextlib
 import json
+import os
 import struct
 from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, BinaryIO
 
 from mcap.exceptions import McapError
 from mcap.reader import make_reader
@@ -32,6 +34,9 @@ class LogMessage:
         return json.loads(self.data)
 
 
+MCAP_MAGIC = b"\x89MCAP0\r\n"  # at both ends of a complete MCAP file
+
+
 def _open(path: str | Path) -> Any:
     try:
         return open(path, "rb")
@@ -39,9 +44,32 @@ def _open(path: str | Path) -> Any:
         raise ConfigError(f"{path}: cannot open ({exc.strerror})") from None
 
 
+def _open_log(path: str | Path) -> Any:
+    """Open an MCAP log for reading, refusing in one line what cannot be read as one: not
+    MCAP at all, or MCAP without its end (the writer was killed: ``recover`` helps)."""
+    f = _open(path)
+    head = f.read(len(MCAP_MAGIC))
+    size = f.seek(0, 2)
+    tail = b""
+    if size >= 2 * len(MCAP_MAGIC):
+        f.seek(-len(MCAP_MAGIC), 2)
+        tail = f.read()
+    f.seek(0)
+    if head != MCAP_MAGIC:
+        f.close()
+        raise ConfigError(f"{path}: not an MCAP log (no MCAP magic at its start)")
+    if tail != MCAP_MAGIC:
+        f.close()
+        raise ConfigError(
+            f"{path}: truncated MCAP log (no end: was its writer killed?); "
+            f"qball-ftc recover {path} FIXED.mcap rewrites its readable part"
+        )
+    return f
+
+
 def messages(path: str | Path, topics: tuple[str, ...] | None = None) -> Iterator[LogMessage]:
     """Messages of an indexed log in log-time order (``recover`` a truncated one first)."""
-    with _open(path) as f:
+    with _open_log(path) as f:
         try:
             reader = make_reader(f)
             for _, channel, msg in reader.iter_messages(
@@ -61,7 +89,7 @@ def messages(path: str | Path, topics: tuple[str, ...] | None = None) -> Iterato
 
 
 def metadata(path: str | Path) -> dict[str, dict[str, str]]:
-    with _open(path) as f:
+    with _open_log(path) as f:
         try:
             return {m.name: dict(m.metadata) for m in make_reader(f).iter_metadata()}
         except (McapError, struct.error, ValueError, EOFError) as exc:
@@ -77,10 +105,18 @@ class Recovery:
 
 def recover(broken: str | Path, fixed: str | Path) -> Recovery:
     """Rewrite the readable part of a (truncated) log into a valid, indexed MCAP file."""
+    with _open(broken) as src:
+        if src.read(len(MCAP_MAGIC)) != MCAP_MAGIC:
+            raise ConfigError(f"{broken}: not an MCAP log (no MCAP magic at its start)")
+        src.seek(0)
+        return _rewrite(src, fixed)
+
+
+def _rewrite(src: BinaryIO, fixed: str | Path) -> Recovery:
     count, last, complete = 0, 0, False
     schemas: dict[int, int] = {}
     channels: dict[int, int] = {}
-    with _open(broken) as src, open(fixed, "wb") as dst:
+    with atomic_output(fixed) as dst:
         w = Writer(dst, compression=CompressionType.LZ4)
         w.start(profile="", library="qball-ftc recover")
         try:
@@ -114,10 +150,26 @@ def recover(broken: str | Path, fixed: str | Path) -> Recovery:
 
 
 def export_tlog(log: str | Path, out: str | Path) -> int:
-    """MAVLink telemetry log: each frame as an 8-byte big-endian time (us) and its bytes."""
+    """MAVLink telemetry log: each frame as an 8-byte big-endian time (us) and its bytes.
+    Written beside ``out`` and renamed at the end: a failure leaves no half file."""
     n = 0
-    with open(out, "wb") as f:
+    with atomic_output(out) as f:
         for m in messages(log, RAW_TOPICS):
             f.write(struct.pack(">Q", m.log_ns // 1000) + m.data)
             n += 1
     return n
+
+
+@contextlib.contextmanager
+def atomic_output(path: str | Path) -> Iterator[BinaryIO]:
+    """A file that appears at ``path`` whole, or not at all."""
+    path = Path(path)
+    partial = path.with_name(f".{path.name}.partial")
+    try:
+        with open(partial, "wb") as f:
+            yield f
+        os.replace(partial, path)
+    except OSError as exc:
+        raise ConfigError(f"{path}: cannot write ({exc.strerror})") from None
+    finally:
+        partial.unlink(missing_ok=True)

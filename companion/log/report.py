@@ -9,6 +9,7 @@ from typing import Any
 
 import numpy as np
 
+from companion.errors import ConfigError
 from companion.log.reader import messages, metadata
 from companion.model import ModelParams
 
@@ -72,10 +73,13 @@ def report(log: str | Path, out_dir: str | Path) -> dict[str, Any]:
     import matplotlib.pyplot as plt
 
     log, out = Path(log), Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    meta = metadata(log)
+    meta = metadata(log)  # the whole log is read before anything is written
     scenario = tomllib.loads(meta.get("scenario", {}).get("toml", "") or "")
     s = _series(log)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise ConfigError(f"--out {out}: cannot create ({exc.strerror})") from None
     fig, axes = plt.subplots(len(PANELS), 1, figsize=(9, 13), sharex=True)
     _draw_state(axes[:3], s, _theta_bound_deg(scenario))
     _draw_pwm(axes[3], s["ctrl"], ModelParams.from_table(scenario.get("model", {})).pwm_max_norm)

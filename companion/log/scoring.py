@@ -13,6 +13,7 @@ from typing import Any
 import numpy as np
 
 from companion.core import StepOutput
+from companion.events import EventKind
 from companion.state import ITH, POSITION
 
 GOAL_TOLERANCE_M = 0.05
@@ -37,10 +38,12 @@ class Metrics:
     fault_true: list[dict[str, Any]] = field(default_factory=list)
     t_r_s: float | None = None  # the first period with the compensation in force
     saturated_after_tr_s: np.ndarray = field(default_factory=lambda: np.zeros(4))
+    crashed: bool = False  # the crash rule fired (SPEC 4)
     _w_true: dict[int, float] = field(default_factory=dict)
 
     def add(self, out: StepOutput, x: np.ndarray, goal_xyz: np.ndarray) -> None:
         self.steps += 1
+        self.crashed = self.crashed or any(e.kind is EventKind.CRASH for e in out.events)
         self.peak_pwm = np.maximum(self.peak_pwm, out.pwm_norm)
         at_limit = out.saturated | (out.pwm_norm >= self.pwm_max_norm)  # clipped or not
         self.saturated_s += self.dt_s * at_limit
@@ -101,4 +104,5 @@ class Metrics:
             "peak_pitch_deg": math.degrees(self.peak_pitch_rad),
             "max_height_error_m": self.max_height_err_m,
             "steps": self.steps,
+            "crashed": self.crashed,
         }

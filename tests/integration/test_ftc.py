@@ -7,6 +7,7 @@ from typing import Any
 
 import pytest
 
+from companion.log.reader import messages
 from tests.integration.conftest import ROOT, fly, fly_through_relay
 
 PAPER = ROOT / "scenarios" / "paper-fig8.toml"
@@ -81,6 +82,7 @@ def test_replanning_avoids_the_saturation_ftc_runs_into(sitl_factory: Any, tmp_p
     assert replan["t_frep_s"] == replan["t_f_s"] and ftc["t_frep_s"] is None
     for r in results.values():  # passive and ftc are reported, whatever they are
         assert isinstance(r["goal_reached"], bool) and r["diagnosed_motor"] == 2
+    assert ftc["crashed"] is True and replan["crashed"] is False  # SPEC 4's crash rule
 
 
 def test_decisions_and_commands_do_not_depend_on_ground_truth(
@@ -114,3 +116,23 @@ def test_decisions_and_commands_do_not_depend_on_ground_truth(
     )
     assert {k: r1[k] for k in keys} == {k: r2[k] for k in keys}
     assert r1["fault_true"] and not r2["fault_true"]  # only the scoring saw the truth
+
+
+def test_a_vehicle_that_lost_control_gets_its_motors_cut(sitl_factory: Any, tmp_path: Path) -> None:
+    """SPEC 4's crash rule over UDP: saturating.toml in passive loses control; from the
+    crash decision on, every SERVO_OUTPUT_RAW on the wire is 1000 us, the log holds the
+    decision, and the flight is scored crashed."""
+    log = tmp_path / "passive.mcap"
+    relay, r, _ = fly_through_relay(
+        sitl_factory, tmp_path, SATURATING, "--mode", "passive", "--record", str(log)
+    )
+    assert relay is not None and r["crashed"] is True and r["goal_reached"] is False
+    (crash,) = [
+        m.json() for m in messages(log, ("/companion/decision",)) if m.json()["kind"] == "crash"
+    ]
+    assert crash["text"].startswith("crash: motors cut (")
+    t_crash_us = round(crash["t_s"] * 1e6)
+    before = [pwm for t, pwm in relay.commands if t < t_crash_us]
+    after = [pwm for t, pwm in relay.commands if t >= t_crash_us]
+    assert before and any(p != (1000,) * 4 for p in before[-20:])  # it was still flying
+    assert after and all(p == (1000,) * 4 for p in after)

@@ -6,17 +6,26 @@ from __future__ import annotations
 import subprocess
 import sys
 import time
+from pathlib import Path
 
 import pytest
 
-from companion.cli.run import DEMO_SCENARIOS, SCENARIOS, _plant_port
+from companion.cli.run import DEMO_SCENARIOS, _plant_port
 from companion.errors import ConfigError
-from companion.scenario import load
+from companion.scenario import find, load, shipped_names
 
 
-def test_the_demo_scenarios_are_where_the_command_looks() -> None:
+def test_the_demo_scenarios_ship_with_the_package() -> None:
+    assert set(DEMO_SCENARIOS) <= set(shipped_names())
     for name in DEMO_SCENARIOS:
-        assert load(SCENARIOS / f"{name}.toml").name == name
+        assert load(find(name)).name == name
+
+
+def test_a_scenario_is_a_file_or_a_shipped_name(tmp_path: Path) -> None:
+    assert find("scenarios/paper-fig8.toml") == Path("scenarios/paper-fig8.toml")
+    assert find(tmp_path / "mine.toml") == tmp_path / "mine.toml"  # load says if it is missing
+    with pytest.raises(ConfigError, match=r"nor a shipped scenario .*paper-fig8"):
+        find("paper-fig9")
 
 
 def _python(code: str) -> subprocess.Popen[str]:

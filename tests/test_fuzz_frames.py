@@ -1,0 +1,737 @@
+"""Fuzzing the frame decoders of both processes, in-process, against an oracle of SPEC 2.2 and 4.
+
+Three targets, each fed whole datagrams exactly as its process's socket loop feeds them:
+
+- the plant: ``sitl.endpoint.PlantEndpoint.on_datagram`` (lockstep);
+- the companion's plant side: ``companion.session.Session.run(0.0)``, whose handshake is
+  the receive path (``parse_datagram`` -> ``_handle`` -> ``StateAssembler.offer``), over an
+  in-memory plant link that hands out the fuzzed datagrams and then one valid state pair;
+- the companion's ground-station port: ``companion.link.ground_station.GroundStation.goals``.
+
+Three kinds of input: random bytes; valid frames, concatenated and then mutated (flipped,
+inserted, deleted, truncated bytes); valid frames with hostile field values (NaN, Inf,
+edges, wrong ids) re-encoded with a correct CRC, some in MAVLink 1 or with the signed flag.
+
+The oracle re-decodes each datagram with a fresh codec and applies the rules of the spec
+as each target implements them, so every decoded frame lands in exactly one outcome: a
+counter, or acted on, or ``ignored`` (dropped without being counted: the findings). A
+frame the plant stepped on is also checked by a validator that shares no code with
+pymavlink (its own CRC). ``bench/fuzz_frames.py`` runs the same harness for longer.
+"""
+
+from __future__ import annotations
+
+import math
+import random
+import struct
+from collections import Counter
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from companion.core import CompanionCore
+from companion.link import codec as companion_codec
+from companion.link.ground_station import GroundStation
+from companion.link.telemetry import StateAssembler
+from companion.scenario import CompanionScenario
+from companion.session import Session
+from sitl import mav
+from sitl.endpoint import PlantEndpoint, TimeMode
+from sitl.param_table import SPECS
+from sitl.plant import Plant
+from sitl.scenario import PlantScenario
+
+ADDR = ("127.0.0.1", 50000)
+CASE_KINDS = ("random", "mutated", "hostile")
+MAX_RANDOM_BYTES = 300
+PLANT_SYS, PLANT_COMP, COMPANION_COMP, GCS_SYS, GCS_COMP = 1, 1, 191, 255, 190
+
+# ---- an independent frame validator (no pymavlink) ------------------------------------
+
+SERVO_OUTPUT_RAW_ID = 36
+SERVO_OUTPUT_RAW_CRC_EXTRA = 222  # MAVLink common.xml, the message's CRC_EXTRA
+SIGNATURE_LEN = 13
+
+
+def x25_crc(data: bytes) -> int:
+    """CRC-16/MCRF4XX as the MAVLink spec defines it (the frame checksum)."""
+    crc = 0xFFFF
+    for b in data:
+        tmp = (b ^ crc) & 0xFF
+        tmp = (tmp ^ (tmp << 4)) & 0xFF
+        crc = ((crc >> 8) ^ (tmp << 8) ^ (tmp << 3) ^ (tmp >> 4)) & 0xFFFF
+    return crc
+
+
+def is_valid_companion_servo_frame(buf: bytes) -> bool:
+    """True if ``buf`` is exactly one SERVO_OUTPUT_RAW frame from (1, 191) with a good CRC."""
+    if len(buf) < 8:
+        return False
+    if buf[0] == 0xFD:
+        header, n, flags = 10, buf[1], buf[2]
+        src, msg_id = (buf[5], buf[6]), buf[7] | buf[8] << 8 | buf[9] << 16
+        if flags & ~1:
+            return False
+        sig = SIGNATURE_LEN if flags & 1 else 0
+    elif buf[0] == 0xFE:
+        header, n, sig = 6, buf[1], 0
+        src, msg_id = (buf[3], buf[4]), buf[5]
+    else:
+        return False
+    if len(buf) != header + n + 2 + sig or src != (PLANT_SYS, COMPANION_COMP):
+        return False
+    crc = buf[header + n] | buf[header + n + 1] << 8
+    body = bytes(buf[1 : header + n]) + bytes([SERVO_OUTPUT_RAW_CRC_EXTRA])
+    return msg_id == SERVO_OUTPUT_RAW_ID and crc == x25_crc(body)
+
+
+# ---- frames: valid ones, hostile ones, mutations ------------------------------------------
+
+PARAM_NAMES = tuple(s.name for s in SPECS)
+FLT_MAX = 3.4028234663852886e38
+HOSTILE_FLOATS = (
+    *(math.nan, math.inf, -math.inf, FLT_MAX, -FLT_MAX, 1.4e-45, -0.0, 0.0),
+    *(1e30, -1e30, 65535.0, -1.0, 0.5, -0.5, 1.5, 4.5, 5.0, 15.5, 16.0, 100.5, 101.0),
+)
+HOSTILE_IDS = (0, 1, 2, 42, 190, 191, 254, 255)
+HOSTILE_PWM_US = (0, 1, 999, 1000, 1500, 2000, 2001, 32767, 65534, 65535)
+SPT_POSITION_ONLY = 0b0000_1101_1111_1000  # velocity, acceleration, yaw ignored
+
+
+def _f32(rng: random.Random) -> float:
+    """A hostile float32: a named edge, any bit pattern (NaN payloads too), or a plain one."""
+    r = rng.random()
+    if r < 0.55:
+        return rng.choice(HOSTILE_FLOATS)
+    if r < 0.8:
+        return float(struct.unpack("<f", rng.getrandbits(32).to_bytes(4, "little"))[0])
+    return rng.uniform(-10.0, 10.0)
+
+
+def _uint(rng: random.Random, bits: int) -> int:
+    top = (1 << bits) - 1
+    return rng.choice((0, 1, top - 1, top, rng.randint(0, top)))
+
+
+def _int16(rng: random.Random) -> int:
+    return rng.choice((-32768, -2, -1, 0, 1, 6, 7, 8, 32767, rng.randint(-32768, 32767)))
+
+
+def _name(rng: random.Random, names: tuple[str, ...], size: int) -> bytes:
+    r = rng.random()
+    if r < 0.5:
+        return rng.choice(names).encode()
+    if r < 0.7:
+        return rng.choice(names).encode()[: rng.randint(0, size)]
+    return rng.randbytes(rng.randint(0, size))
+
+
+def _target(rng: random.Random, right: int) -> int:
+    return rng.choice((right, 0)) if rng.random() < 0.6 else rng.choice(HOSTILE_IDS)
+
+
+def _t_ms(rng: random.Random) -> int:
+    return 5 * rng.randint(0, 8)  # a few shared stamps, so ATTITUDE and position pair up
+
+
+def _valid_values(rng: random.Random, kind: str) -> tuple[Any, ...]:
+    u = rng.uniform
+    if kind == "servo_output_raw":
+        pwm = [rng.randint(1000, 2000) for _ in range(4)]
+        return (rng.getrandbits(32), 0, *pwm, *[0] * 12)
+    if kind == "param_set":
+        return (1, 1, rng.choice(PARAM_NAMES).encode(), u(-0.5, 16.0), 9)
+    if kind == "param_request_read":
+        return (1, 1, rng.choice(PARAM_NAMES).encode(), rng.randint(-1, 8))
+    if kind == "param_request_list":
+        return (1, 1)
+    if kind == "command_long":
+        cmd = rng.choice((420, 420, 420, 400, 511))
+        return (1, 1, cmd, 0, 101.0, float(rng.randint(0, 1)), float(rng.randint(0, 5)), 0, 0, 0, 0)
+    if kind == "heartbeat":
+        return (rng.choice((2, 6, 18)), rng.choice((0, 3, 8)), 0, 0, 4, 3)
+    if kind == "set_position_target_local_ned":
+        xyz = (u(-5, 5), u(-5, 5), u(-3, 0))
+        return (_t_ms(rng), 1, rng.choice((0, 191)), 1, SPT_POSITION_ONLY, *xyz, *[0.0] * 8)
+    if kind == "attitude":
+        return (_t_ms(rng), *(u(-1, 1) for _ in range(6)))
+    if kind == "local_position_ned":
+        return (_t_ms(rng), *(u(-5, 5) for _ in range(6)))
+    if kind == "named_value_float":
+        return (_t_ms(rng), f"W_TRUE{rng.randint(1, 4)}".encode(), u(0, 1))
+    if kind == "statustext":
+        return (rng.randint(0, 7), b"motor 2 fault", 0, 0)
+    raise ValueError(kind)
+
+
+def _hostile_values(rng: random.Random, kind: str) -> tuple[Any, ...]:
+    f = _f32
+    if kind == "servo_output_raw":
+        pwm = [rng.choice(HOSTILE_PWM_US) for _ in range(4)]
+        rest = [_uint(rng, 16) for _ in range(12)]
+        return (_uint(rng, 32), _uint(rng, 8), *pwm, *rest)
+    if kind == "param_set":
+        name = _name(rng, PARAM_NAMES, 16)
+        return (_target(rng, 1), _target(rng, 1), name, f(rng), _uint(rng, 8))
+    if kind == "param_request_read":
+        return (_target(rng, 1), _target(rng, 1), _name(rng, PARAM_NAMES, 16), _int16(rng))
+    if kind == "param_request_list":
+        return (_target(rng, 1), _target(rng, 1))
+    if kind == "command_long":
+        cmd = rng.choice((420, 420, 420, 0, 400, 65535, _uint(rng, 16)))
+        params = [f(rng) for _ in range(7)]
+        if rng.random() < 0.5:  # near-valid: the unit right, so type and instance get checked
+            params[0] = rng.choice((101.0, 101.4, 100.5, 101.5))
+        return (_target(rng, 1), _target(rng, 1), cmd, _uint(rng, 8), *params)
+    if kind == "heartbeat":
+        return (_uint(rng, 8), _uint(rng, 8), _uint(rng, 8), _uint(rng, 32), _uint(rng, 8), 3)
+    if kind == "set_position_target_local_ned":
+        frame = rng.choice((1, 1, 0, 7, 8, 9, 255))
+        mask = rng.choice((SPT_POSITION_ONLY, 0, 1, 4, 0xFFFF, _uint(rng, 16)))
+        head = (_uint(rng, 32), _target(rng, 1), _target(rng, 191), frame, mask)
+        return (*head, *(f(rng) for _ in range(11)))
+    if kind in ("attitude", "local_position_ned"):
+        t = _t_ms(rng) if rng.random() < 0.5 else _uint(rng, 32)
+        return (t, *(f(rng) for _ in range(6)))
+    if kind == "named_value_float":
+        name = _name(rng, ("W_TRUE1", "W_TRUE4", "W_TRUE99", "W_TRUEX", "W_HAT1"), 10)
+        return (_uint(rng, 32), name, f(rng))
+    if kind == "statustext":
+        return (_uint(rng, 8), rng.randbytes(rng.randint(0, 50)), _uint(rng, 16), _uint(rng, 8))
+    raise ValueError(kind)
+
+
+NATURAL_SOURCE = {
+    "servo_output_raw": ((PLANT_SYS, COMPANION_COMP),),
+    "param_set": ((GCS_SYS, GCS_COMP), (PLANT_SYS, COMPANION_COMP)),
+    "param_request_read": ((GCS_SYS, GCS_COMP),),
+    "param_request_list": ((GCS_SYS, GCS_COMP),),
+    "command_long": ((GCS_SYS, GCS_COMP), (PLANT_SYS, COMPANION_COMP)),
+    "heartbeat": ((PLANT_SYS, COMPANION_COMP), (PLANT_SYS, PLANT_COMP), (GCS_SYS, GCS_COMP)),
+    "set_position_target_local_ned": ((GCS_SYS, GCS_COMP),),
+    "attitude": ((PLANT_SYS, PLANT_COMP),),
+    "local_position_ned": ((PLANT_SYS, PLANT_COMP),),
+    "named_value_float": ((PLANT_SYS, PLANT_COMP),),
+    "statustext": ((PLANT_SYS, PLANT_COMP),),
+}
+FRAME_KINDS = tuple(NATURAL_SOURCE)
+
+
+def encode(
+    kind: str, src: tuple[int, int], values: tuple[Any, ...], seq: int, framing: str = "v2"
+) -> bytes:
+    """One frame with a correct CRC; ``framing`` is ``v2``, ``v1`` or ``signed`` (v2 with
+    the signed flag and a signature block that no key made)."""
+    codec = mav.new_codec(*src)
+    codec.seq = seq
+    msg = getattr(codec, f"{kind}_encode")(*values)
+    frame = msg.pack(codec, force_mavlink1=framing == "v1")
+    if framing != "signed":
+        return bytes(frame)
+    n = frame[1]
+    body = bytes([frame[1], frame[2] | 1]) + frame[3 : 10 + n]
+    crc = x25_crc(body + bytes([msg.crc_extra]))
+    return b"\xfd" + body + crc.to_bytes(2, "little") + bytes(range(SIGNATURE_LEN))
+
+
+def valid_frame(rng: random.Random) -> bytes:
+    kind = rng.choice(FRAME_KINDS)
+    src = rng.choice(NATURAL_SOURCE[kind])
+    return encode(kind, src, _valid_values(rng, kind), rng.randrange(256))
+
+
+def hostile_frame(rng: random.Random) -> bytes:
+    kind = rng.choice(FRAME_KINDS)
+    if rng.random() < 0.7:
+        src = rng.choice(NATURAL_SOURCE[kind])
+    else:
+        src = (rng.choice(HOSTILE_IDS), rng.choice(HOSTILE_IDS))
+    framing = rng.choices(("v2", "v1", "signed"), (8, 1, 1))[0]
+    return encode(kind, src, _hostile_values(rng, kind), rng.randrange(256), framing)
+
+
+def mutate(rng: random.Random, data: bytes) -> bytes:
+    """Flip, insert, delete or splice bytes, or cut the datagram short."""
+    buf = bytearray(data)
+    for _ in range(rng.randint(1, 4)):
+        op = rng.choice(("flip", "insert", "delete", "splice", "truncate"))
+        i = rng.randint(0, len(buf))
+        if op == "flip" and i < len(buf):
+            buf[i] ^= rng.randint(1, 255)
+        elif op == "insert":
+            buf[i:i] = bytes([rng.choice((0xFD, 0xFE, 0x00, rng.randint(0, 255)))])
+        elif op == "delete":
+            del buf[i : i + rng.randint(1, 3)]
+        elif op == "splice":
+            buf[i:i] = rng.randbytes(rng.randint(1, 12))
+        elif op == "truncate":
+            del buf[i:]
+    return bytes(buf)
+
+
+def make_datagram(rng: random.Random, kind: str) -> bytes:
+    if kind == "random":
+        return rng.randbytes(rng.randint(0, MAX_RANDOM_BYTES))
+    if kind == "mutated":
+        return mutate(rng, b"".join(valid_frame(rng) for _ in range(rng.randint(1, 3))))
+    if kind == "hostile":
+        return b"".join(hostile_frame(rng) for _ in range(rng.randint(1, 3)))
+    raise ValueError(kind)
+
+
+def make_case(rng: random.Random, kind: str) -> list[bytes]:
+    """A few datagrams for one fresh target (so state across datagrams is exercised)."""
+    return [make_datagram(rng, kind) for _ in range(rng.randint(1, 4))]
+
+
+def decode(data: bytes) -> tuple[list[Any], bool]:
+    """The oracle's view of a datagram: a fresh codec's messages, and a truncated tail."""
+    messages, leftover = mav.parse_datagram(mav.new_codec(GCS_SYS, 0), data)
+    return messages, leftover > 0
+
+
+def _bad(kind: str) -> bool:
+    return kind == "BAD_DATA" or kind.startswith("UNKNOWN_")
+
+
+def _src(m: Any) -> tuple[int, int]:
+    return m.get_srcSystem(), m.get_srcComponent()
+
+
+# ---- target 1: the plant ------------------------------------------------------------------
+
+PLANT_COUNTERS = ("bad_crc", "garbage", "unknown_id", "foreign", "bad_value", "duplicate_cmd")
+ACTED = ("stepped", "answered", "applied")
+# Outcomes that no counter sees: answered COMMAND_ACK UNSUPPORTED, and own-system frames
+# of a kind the plant does not handle.
+PLANT_UNCOUNTED = ("unsupported_ack", "ignored")
+
+
+def plant_outcome(m: Any, last_time_usec: int | None) -> str:
+    """Where one decoded frame must end up (SPEC 2.2, 2.4, 4; lockstep)."""
+    kind = m.get_type()
+    if kind == "BAD_DATA":
+        return "bad_crc" if "CRC" in m.reason else "garbage"
+    if kind.startswith("UNKNOWN_"):
+        return "unknown_id"
+    if kind == "HEARTBEAT":
+        return "answered"
+    if kind == "SERVO_OUTPUT_RAW":
+        if _src(m) != (PLANT_SYS, COMPANION_COMP):
+            return "foreign"
+        return "duplicate_cmd" if m.time_usec == last_time_usec else "stepped"
+    if kind in ("PARAM_REQUEST_LIST", "PARAM_REQUEST_READ", "PARAM_SET", "COMMAND_LONG"):
+        if m.target_system not in (0, PLANT_SYS) or m.target_component not in (0, PLANT_COMP):
+            return "foreign"
+        if kind == "PARAM_REQUEST_LIST":
+            return "answered"
+        if kind == "PARAM_REQUEST_READ":
+            if m.param_index >= 0:
+                known = m.param_index < len(PARAM_NAMES)
+            else:
+                known = m.param_id in PARAM_NAMES
+            return "answered" if known else "bad_value"
+        if kind == "PARAM_SET":
+            spec = {s.name: s for s in SPECS}.get(m.param_id)
+            ok = spec is not None and spec.minimum <= m.param_value <= spec.maximum
+            return "applied" if ok else "bad_value"  # NaN fails the range test too
+        if m.command != 420:
+            return "unsupported_ack"
+        p = (m.param1, m.param2, m.param3)
+        if not all(math.isfinite(v) for v in p):
+            return "bad_value"
+        if round(p[0]) != 101 or round(p[1]) not in (0, 1):  # motor; OK or OFF
+            return "unsupported_ack"
+        return "applied" if 0 <= round(p[2]) <= 4 else "bad_value"
+    return "foreign" if m.get_srcSystem() != PLANT_SYS else "ignored"
+
+
+def clamped_channels(m: Any) -> int:
+    return sum(not 1000 <= us <= 2000 for us in (m.servo1_raw, m.servo2_raw, m.servo3_raw, m.servo4_raw))
+
+
+def expected_command(m: Any, pwm_max_norm: float) -> tuple[float, ...]:
+    """SPEC 2.2: u = u_max (us - 1000) / 1000 on channels 1-4, clamped to [1000, 2000]."""
+    us = (m.servo1_raw, m.servo2_raw, m.servo3_raw, m.servo4_raw)
+    return tuple(pwm_max_norm * (min(max(v, 1000), 2000) - 1000) / 1000 for v in us)
+
+
+def new_plant() -> PlantEndpoint:
+    sc = PlantScenario()
+    return PlantEndpoint(Plant(sc, np.random.default_rng(1)), TimeMode.LOCKSTEP, sc.options)
+
+
+def _plant_counts(ep: PlantEndpoint) -> dict[str, int]:
+    return {name: getattr(ep.counters, name) for name in (*PLANT_COUNTERS, "pwm_clamped")}
+
+
+@dataclass
+class PlantHarness:
+    """One fresh endpoint; :meth:`feed` checks each datagram against the oracle."""
+
+    ep: PlantEndpoint = field(default_factory=new_plant)
+    last_time_usec: int | None = None
+    tally: Counter[str] = field(default_factory=Counter)
+
+    def feed(self, data: bytes, now_s: float = 0.0) -> None:
+        messages, truncated = decode(data)
+        outcomes = Counter({"garbage": int(truncated)})
+        clamped, stepped = 0, []
+        for m in messages:
+            outcome = plant_outcome(m, self.last_time_usec)
+            outcomes[outcome] += 1
+            if m.get_type() == "SERVO_OUTPUT_RAW" and outcome in ("stepped", "duplicate_cmd"):
+                clamped += clamped_channels(m)
+            if outcome == "stepped":
+                stepped.append(m)
+                self.last_time_usec = m.time_usec
+            if outcome == "ignored":
+                self.tally[f"ignored {m.get_type()}"] += 1
+        before, steps0 = _plant_counts(self.ep), self.ep.steps
+
+        self.ep.on_datagram(data, ADDR, now_s)
+
+        after = _plant_counts(self.ep)
+        delta = {k: after[k] - before[k] for k in after}
+        assert {k: delta[k] for k in PLANT_COUNTERS} == {k: outcomes[k] for k in PLANT_COUNTERS}
+        assert delta["pwm_clamped"] == clamped
+        assert self.ep.steps - steps0 == len(stepped)
+        for m in stepped:  # the plant stepped on exactly these: each one a real, whole frame
+            buf = bytes(m.get_msgbuf())
+            assert buf in data and is_valid_companion_servo_frame(buf), buf.hex()
+        cmd = self.ep.command
+        u_max = self.ep.plant.params.pwm_max_norm
+        assert all(math.isfinite(u) and 0.0 <= u <= u_max for u in cmd), cmd
+        if stepped:
+            want = expected_command(stepped[-1], u_max)
+            assert all(math.isclose(a, b, abs_tol=1e-15) for a, b in zip(cmd, want, strict=True))
+        # Every frame, and every truncated tail, is in exactly one place:
+        counted = sum(delta[k] for k in PLANT_COUNTERS)
+        acted = sum(outcomes[k] for k in ACTED)
+        uncounted = sum(outcomes[k] for k in PLANT_UNCOUNTED)
+        assert len(messages) + truncated == counted + acted + uncounted
+        assert counted == self.ep.counters.total() - after["pwm_clamped"] + after["duplicate_cmd"]
+        self.tally.update(outcomes)
+        self.tally["frames"] += len(messages)
+        self.tally["truncated tails"] += truncated
+        self.tally["pwm_clamped channels"] += clamped
+
+
+# ---- target 2: the companion's plant side ----------------------------------------------
+
+
+class MemoryLink:
+    """A :class:`companion.link.udp.Link` in memory: ``recv`` hands out what was queued."""
+
+    def __init__(self) -> None:
+        self.inbox: list[bytes] = []
+        self.sent: list[bytes] = []
+
+    def send(self, data: bytes) -> None:
+        self.sent.append(bytes(data))
+
+    def recv(self, timeout_s: float) -> list[bytes]:
+        out, self.inbox = self.inbox, []
+        return out
+
+    def close(self) -> None:
+        pass
+
+
+class MemoryRecorder:
+    """What the session hands a :class:`companion.log.writer.Recorder`, kept in memory."""
+
+    def __init__(self) -> None:
+        self.raw_frames: list[bytes] = []
+        self.json_records: list[dict[str, Any]] = []
+        self.dropped = 0
+
+    def raw(self, key: str, frame: bytes, log_ns: int, publish_ns: int) -> None:
+        if key == "plant_rx":
+            self.raw_frames.append(bytes(frame))
+
+    def json(self, key: str, obj: dict[str, Any], log_ns: int, publish_ns: int) -> None:
+        self.json_records.append({"key": key, **obj})
+
+    def step(self, log_ns: int, publish_ns: int, values: list[float]) -> None:
+        pass
+
+    def end_step(self, force: bool = False) -> None:
+        pass
+
+
+@dataclass
+class WatchedAssembler(StateAssembler):
+    """The session's own assembler, also keeping every state it hands to the core."""
+
+    states: list[tuple[int, np.ndarray]] = field(default_factory=list)
+
+    def offer(self, msg: Any) -> tuple[int, np.ndarray] | None:
+        got = super().offer(msg)
+        if got is not None:
+            self.states.append(got)
+        return got
+
+
+SENTINEL_MS = 4_000_000_001  # not a multiple of the ground station's 20 ms: never forwarded
+
+
+def _state_fields(m: Any) -> tuple[float, ...]:
+    if m.get_type() == "ATTITUDE":
+        return (m.roll, m.pitch, m.yaw, m.rollspeed, m.pitchspeed, m.yawspeed)
+    return (m.x, m.y, m.z, m.vx, m.vy, m.vz)
+
+
+def companion_outcome(m: Any) -> str:
+    """Where one decoded frame from the plant link must end up (SPEC 2.2, 4)."""
+    kind = m.get_type()
+    if _bad(kind):
+        return "bad_frames"
+    if kind in ("ATTITUDE", "LOCAL_POSITION_NED"):
+        ok = _src(m) == (PLANT_SYS, PLANT_COMP) and all(map(math.isfinite, _state_fields(m)))
+        return "state half" if ok else "rejected"
+    if kind == "NAMED_VALUE_FLOAT":
+        truth = m.name.startswith("W_TRUE") and m.name[6:].isdigit()
+        return "truth" if truth and math.isfinite(m.value) else "ignored"
+    if kind in ("HEARTBEAT", "STATUSTEXT"):
+        return "forwarded"
+    return "ignored"
+
+
+def forwarded_to_gcs(m: Any) -> bool:
+    kind = m.get_type()
+    if kind in ("HEARTBEAT", "STATUSTEXT"):
+        return True
+    return kind in ("ATTITUDE", "LOCAL_POSITION_NED") and m.time_boot_ms % 20 == 0
+
+
+_CORE: list[CompanionCore] = []
+
+
+def shared_core() -> CompanionCore:
+    """One core for every session: ``run(0.0)`` only handshakes, it never steps the core."""
+    if not _CORE:
+        _CORE.append(CompanionCore(CompanionScenario()))
+    return _CORE[0]
+
+
+class CompanionHarness:
+    """A fresh session over memory links; :meth:`feed` runs its receive path on datagrams."""
+
+    def __init__(self) -> None:
+        self.plant, self.gcs_link = MemoryLink(), MemoryLink()
+        self.recorder = MemoryRecorder()
+        self.session = Session(
+            shared_core(), self.plant, GroundStation(self.gcs_link), recorder=self.recorder  # type: ignore[arg-type]
+        )
+        self.session.assembler = WatchedAssembler()
+        self.codec = companion_codec.new_codec(PLANT_SYS, PLANT_COMP)
+        self.valid_halves: dict[str, set[int]] = {"ATTITUDE": set(), "LOCAL_POSITION_NED": set()}
+        self.tally: Counter[str] = Counter()
+
+    def feed(self, datagrams: list[bytes]) -> None:
+        s, assembler = self.session, self.session.assembler
+        assert isinstance(assembler, WatchedAssembler)
+        outcomes: Counter[str] = Counter()
+        forwarded, recorded, truth_json = [], [], 0
+        for data in datagrams:
+            messages, truncated = decode(data)
+            outcomes["bad_frames"] += truncated
+            self.tally["truncated tails"] += truncated
+            for m in messages:
+                outcome = companion_outcome(m)
+                outcomes[outcome] += 1
+                recorded.append(bytes(m.get_msgbuf()))
+                if forwarded_to_gcs(m):
+                    forwarded.append(bytes(m.get_msgbuf()))
+                    if outcome == "rejected":
+                        self.tally["rejected, forwarded to the GCS anyway"] += 1
+                if outcome == "state half":
+                    self.valid_halves[m.get_type()].add(m.time_boot_ms)
+                if m.get_type() == "NAMED_VALUE_FLOAT" and m.name.startswith("W_TRUE"):
+                    truth_json += m.name[6:].isdigit()
+                if outcome in ("truth", "forwarded") and _src(m) != (PLANT_SYS, PLANT_COMP):
+                    self.tally[f"{outcome} from {_src(m)} (not the plant)"] += 1
+                if outcome == "ignored":
+                    self.tally[f"ignored {m.get_type()}"] += 1
+            self.tally["frames"] += len(messages)
+        sentinel = [
+            self.codec.attitude_encode(SENTINEL_MS, *[0.0] * 6).pack(self.codec),
+            self.codec.local_position_ned_encode(SENTINEL_MS, 0, 0, -0.5, 0, 0, 0).pack(self.codec),
+        ]
+        for half in self.valid_halves.values():
+            half.add(SENTINEL_MS)
+        rx0, bad0, rej0 = s.frames["plant_rx"], s.counters.bad_frames, assembler.rejected
+        gcs0, rec0, json0, states0 = (
+            len(self.gcs_link.sent),
+            len(self.recorder.raw_frames),
+            len(self.recorder.json_records),
+            len(assembler.states),
+        )
+        self.plant.inbox = [*datagrams, *sentinel]
+
+        summary = s.run(0.0)  # the handshake: receive until a state, here at the latest the sentinel
+
+        n_frames = sum(outcomes.values()) - outcomes["bad_frames"] + (
+            s.counters.bad_frames - bad0 - sum(decode(d)[1] for d in datagrams)
+        )
+        del n_frames  # (the identity below says it more plainly)
+        assert s.frames["plant_rx"] - rx0 == self.tally_frames(datagrams) + 2
+        assert s.counters.bad_frames - bad0 == outcomes["bad_frames"]
+        assert assembler.rejected - rej0 == outcomes["rejected"]
+        assert summary["bad_frames"] == s.counters.bad_frames + assembler.rejected
+        assert self.gcs_link.sent[gcs0:] == forwarded
+        assert self.recorder.raw_frames[rec0:] == [*recorded, *map(bytes, sentinel)]
+        assert len(self.recorder.json_records) - json0 == truth_json
+        for t_ms, x in assembler.states[states0:]:
+            assert x.shape == (12,) and np.all(np.isfinite(x)), (t_ms, x)
+            assert all(t_ms in half for half in self.valid_halves.values()), t_ms
+        for rec in self.recorder.json_records[json0:]:
+            if not math.isfinite(rec["w"]):
+                self.tally["truth_fault record with non-finite w"] += 1
+        self.tally.update(outcomes)
+
+    @staticmethod
+    def tally_frames(datagrams: list[bytes]) -> int:
+        return sum(len(decode(d)[0]) for d in datagrams)
+
+
+# ---- target 3: the ground-station port ----------------------------------------------------
+
+POSITION_IGNORE_BITS = 0b111
+
+
+def gcs_outcome(m: Any) -> str:
+    kind = m.get_type()
+    if _bad(kind):
+        return "bad_frames"
+    if kind == "SET_POSITION_TARGET_LOCAL_NED" and m.target_system in (0, PLANT_SYS):
+        return "goal"
+    return "ignored"
+
+
+def expected_goal(m: Any) -> tuple[float, float, float] | None:
+    """The goal a SET_POSITION_TARGET_LOCAL_NED must give, or None for a refusal."""
+    xyz = (m.x, m.y, m.z)
+    if m.coordinate_frame != 1 or m.type_mask & POSITION_IGNORE_BITS:
+        return None
+    return xyz if all(map(math.isfinite, xyz)) else None
+
+
+class GcsHarness:
+    def __init__(self) -> None:
+        self.link = MemoryLink()
+        self.gcs = GroundStation(self.link)  # type: ignore[arg-type]
+        self.tally: Counter[str] = Counter()
+
+    def feed(self, datagrams: list[bytes]) -> None:
+        outcomes: Counter[str] = Counter()
+        want: list[tuple[float, float, float] | None] = []
+        n_frames = 0
+        for data in datagrams:
+            messages, truncated = decode(data)
+            n_frames += len(messages) + truncated
+            outcomes["bad_frames"] += truncated
+            self.tally["truncated tails"] += truncated
+            self.tally["frames"] += len(messages)
+            for m in messages:
+                outcome = gcs_outcome(m)
+                outcomes[outcome] += 1
+                if outcome == "goal":
+                    want.append(expected_goal(m))
+                elif outcome == "ignored":
+                    self.tally[f"ignored {m.get_type()}"] += 1
+        bad0 = self.gcs.bad_frames
+        self.link.inbox = list(datagrams)
+
+        goals = self.gcs.goals()
+
+        assert self.gcs.bad_frames - bad0 == outcomes["bad_frames"]
+        assert len(goals) == len(want) == outcomes["goal"]
+        for got, expect in zip(goals, want, strict=True):
+            if expect is None:
+                assert isinstance(got, str), got
+                self.tally["goal refused"] += 1
+            else:
+                assert isinstance(got, tuple) and got == expect, (got, expect)
+                assert all(isinstance(v, float) and math.isfinite(v) for v in got), got
+                self.tally["goal accepted"] += 1
+        assert n_frames == outcomes["bad_frames"] + outcomes["goal"] + outcomes["ignored"]
+        self.tally.update(outcomes)
+
+
+# ---- the short run --------------------------------------------------------------------------
+
+random_case = st.lists(st.binary(max_size=MAX_RANDOM_BYTES), min_size=1, max_size=4)
+
+
+def case_strategy(kind: str) -> st.SearchStrategy[list[bytes]]:
+    if kind == "random":
+        return random_case
+    return st.randoms(use_true_random=False).map(lambda rng: make_case(rng, kind))
+
+
+def short_run(n: int) -> Any:
+    return settings(max_examples=n, deadline=None, derandomize=True, database=None)
+
+
+@pytest.mark.parametrize("kind", CASE_KINDS)
+def test_the_plant_never_steps_on_a_bad_frame_and_counts_every_other(kind: str) -> None:
+    @short_run(150)
+    @given(case_strategy(kind))
+    def check(datagrams: list[bytes]) -> None:
+        h = PlantHarness()
+        for k, data in enumerate(datagrams):
+            h.feed(data, now_s=0.01 * k)
+
+    check()
+
+
+@pytest.mark.parametrize("kind", CASE_KINDS)
+def test_the_companion_assembles_only_finite_plant_state_and_counts_bad_frames(kind: str) -> None:
+    @short_run(100)
+    @given(case_strategy(kind))
+    def check(datagrams: list[bytes]) -> None:
+        CompanionHarness().feed(datagrams)
+
+    check()
+
+
+@pytest.mark.parametrize("kind", CASE_KINDS)
+def test_the_ground_station_returns_finite_goals_or_reasons(kind: str) -> None:
+    @short_run(150)
+    @given(case_strategy(kind))
+    def check(datagrams: list[bytes]) -> None:
+        GcsHarness().feed(datagrams)
+
+    check()
+
+
+def test_the_validator_accepts_the_codecs_own_servo_frame_and_nothing_near_it() -> None:
+    frame = encode("servo_output_raw", (1, 191), (7, 0, 1500, 1500, 1500, 1500, *[0] * 12), 0)
+    assert is_valid_companion_servo_frame(frame)
+    assert is_valid_companion_servo_frame(
+        encode("servo_output_raw", (1, 191), (7, 0, 1, 2, 3, 4, *[0] * 12), 9, "signed")
+    )
+    assert not is_valid_companion_servo_frame(frame[:-1])
+    assert not is_valid_companion_servo_frame(frame[:-1] + bytes([frame[-1] ^ 1]))
+    other = encode("servo_output_raw", (1, 42), (7, 0, 1500, 1500, 1500, 1500, *[0] * 12), 0)
+    assert not is_valid_companion_servo_frame(other)
+
+
+def test_each_generator_makes_what_it_says() -> None:
+    """The mutated and hostile kinds reach the payload parsers, not only the framing."""
+    rng = random.Random(3)
+    kinds: Counter[str] = Counter()
+    for case_kind in CASE_KINDS:
+        for _ in range(200):
+            messages, _ = decode(make_datagram(rng, case_kind))
+            kinds.update(f"{case_kind} {m.get_type()}" for m in messages)
+    assert kinds["random BAD_DATA"] > 0
+    assert kinds["mutated SERVO_OUTPUT_RAW"] > 0 and kinds["mutated BAD_DATA"] > 0
+    assert all(kinds[f"hostile {k.upper()}"] > 0 for k in FRAME_KINDS)
+    assert kinds["hostile BAD_DATA"] == 0  # a correct CRC on every hostile frame
