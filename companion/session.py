@@ -16,7 +16,7 @@ from typing import Any
 import numpy as np
 
 from companion.core import CompanionCore, StepOutput
-from companion.link.codec import mavlink, new_codec, parse_datagram, u32
+from companion.link.codec import enable_signing, mavlink, new_codec, parse_datagram, u32
 from companion.link.ground_station import GroundStation
 from companion.link.telemetry import StateAssembler
 from companion.link.udp import Link
@@ -25,6 +25,7 @@ from companion.log.scoring import Metrics
 from companion.log.writer import Recorder
 from companion.pwm import pwm_norm_to_us
 
+PLANT_LINK_ID = 1  # MAVLink 2 signing link id of the companion's plant link
 RESEND_S = 0.05
 MAX_RESENDS = 200  # 10 s without an answer: the plant is gone
 HANDSHAKE_S = 15.0
@@ -40,6 +41,7 @@ class LinkError(RuntimeError):
 class LinkCounters:
     resends: int = 0
     bad_frames: int = 0
+    bad_signature: int = 0  # signing on: frames from the plant unsigned, badly signed or replayed
 
 
 @dataclass
@@ -54,9 +56,12 @@ class Session:
     recorder: Recorder | None = None
     counters: LinkCounters = field(default_factory=LinkCounters)
     stop_requested: bool = False
+    signing_key: bytes | None = None  # MAVLink 2 signing on the plant link (SPEC 4)
 
     def __post_init__(self) -> None:
         self.codec = new_codec()
+        if self.signing_key is not None:  # the plant signs everything: accept nothing unsigned
+            enable_signing(self.codec, self.signing_key, PLANT_LINK_ID, lambda msg_id: False)
         self.assembler = StateAssembler()
         sc = self.core.scenario
         self.metrics = Metrics(
@@ -91,7 +96,7 @@ class Session:
                 self.gcs.estimates(t_ms, out.estimate.w_hat)
             if self.on_step is not None:
                 self.on_step(out, x)
-            frame = self.codec.servo_output_raw_encode(
+            command = self.codec.servo_output_raw_encode(
                 u32(t_ms * 1000),
                 0,
                 *pwm_norm_to_us(out.pwm_norm, self.core.params.pwm_max_norm),
@@ -99,16 +104,17 @@ class Session:
                 0,
                 0,
                 0,
-            ).pack(self.codec)
+            )
             # Heartbeat first: the plant's answer to it then always comes before this
-            # period's state, so a lockstep log has the same order in every run.
+            # period's state, so a lockstep log has the same order in every run. Packed in
+            # the order sent: signed frames must carry increasing time stamps.
             self._housekeeping(step, t_s)
-            self._send_plant(frame)
+            self._send_plant(command.pack(self.codec))
             if self.recorder is not None:
                 self.recorder.end_step()
             self._latency_ns.append(time.perf_counter_ns() - t_in)
             step += 1
-            t_ms, x = self._await_state(t_ms + self._step_ms if self.lockstep else None, frame)
+            t_ms, x = self._await_state(t_ms + self._step_ms if self.lockstep else None, command)
         self.last_summary = self._summary(t_ms, wall0)
         return self.last_summary
 
@@ -129,6 +135,8 @@ class Session:
                 "resends": self.counters.resends,
                 "bad_frames": self.counters.bad_frames + self.assembler.rejected,
                 "gcs_bad_frames": self.gcs.bad_frames if self.gcs is not None else 0,
+                "bad_signature_frames": self.counters.bad_signature
+                + (self.gcs.bad_signature if self.gcs is not None else 0),
                 "interrupted": self.stop_requested,
                 "recorder_dropped": self.recorder.dropped if self.recorder else 0,
                 **_latency_fields(self._latency_ns),
@@ -192,7 +200,9 @@ class Session:
                 break
         raise LinkError(f"no state from the plant within {HANDSHAKE_S:.0f} s")
 
-    def _await_state(self, expected_ms: int | None, frame: bytes) -> tuple[int, np.ndarray]:
+    def _await_state(self, expected_ms: int | None, command: Any) -> tuple[int, np.ndarray]:
+        """This period's state; in lockstep, ``command`` is sent again while it does not come
+        (packed afresh: a signed resend must carry a new time stamp, or it is a replay)."""
         for _ in range(MAX_RESENDS):
             got = self._receive(RESEND_S, expected_ms)
             if got is not None:
@@ -201,7 +211,7 @@ class Session:
                 raise KeyboardInterrupt
             if self.lockstep:
                 self.counters.resends += 1
-                self._send_plant(frame)
+                self._send_plant(command.pack(self.codec))
         raise LinkError(f"the plant stopped answering ({MAX_RESENDS * RESEND_S:.0f} s)")
 
     def _receive(self, timeout_s: float, expected_ms: int | None) -> tuple[int, np.ndarray] | None:
@@ -235,6 +245,9 @@ class Session:
                     self.log_ns(),
                     m.time_boot_ms * 1_000_000,
                 )
+        if kind == "BAD_DATA" and "signature" in getattr(m, "reason", ""):
+            self.counters.bad_signature += 1
+            return None
         if kind == "BAD_DATA" or kind.startswith("UNKNOWN_"):
             self.counters.bad_frames += 1
             return None

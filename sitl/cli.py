@@ -15,7 +15,8 @@ import numpy as np
 from sitl import scenario as scenario_mod
 from sitl.endpoint import PlantEndpoint, TimeMode
 from sitl.errors import ConfigError
-from sitl.link import UdpServer, parse_listen_url
+from sitl.link import UdpServer, is_loopback, parse_listen_url
+from sitl.mav import load_signing_key
 from sitl.plant import Plant
 from sitl.scenario import Failsafe
 from sitl.server import Stop, run
@@ -71,6 +72,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--failsafe", choices=[f.value for f in Failsafe], help="real time: what to do on link loss"
     )
+    p.add_argument(
+        "--signing-key",
+        metavar="FILE",
+        help="MAVLink 2 signing: a 32-byte key file, or a passphrase file (SHA-256, as "
+        "MAVProxy's 'signing setup'); commands must then be signed",
+    )
     return p
 
 
@@ -100,18 +107,27 @@ def main(argv: list[str] | None = None) -> int:
     try:
         host, port = parse_listen_url(args.listen)
         sc = configure(args)
+        key = load_signing_key(args.signing_key) if args.signing_key else None
         link = UdpServer(host, port)
     except ConfigError as exc:
         print(f"qball-sitl: error: {exc}", file=sys.stderr)
         return 2
+    if key is None and not is_loopback(host):
+        print(
+            f"qball-sitl: warning: listening on {host} without --signing-key: anyone who can "
+            "reach this port can command the vehicle",
+            file=sys.stderr,
+            flush=True,
+        )
     mode = TimeMode.REALTIME if args.realtime else TimeMode.LOCKSTEP
-    endpoint = PlantEndpoint(Plant(sc, np.random.default_rng(sc.seed)), mode, sc.options)
+    plant = Plant(sc, np.random.default_rng(sc.seed))
+    endpoint = PlantEndpoint(plant, mode, sc.options, key)
     stop = Stop()
     stop.install()
     bound_host, bound_port = link.address
     print(
         f"qball-sitl: listening on udpin:{bound_host}:{bound_port} ({mode.value}, "
-        f"scenario {sc.name}, seed {sc.seed})",
+        f"scenario {sc.name}, seed {sc.seed}{', signed' if key else ''})",
         flush=True,
     )
     try:

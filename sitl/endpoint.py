@@ -16,9 +16,11 @@ from sitl.mav import (
     COMPANION_COMPONENT,
     PLANT_COMPONENT,
     PLANT_SYSTEM,
+    enable_signing,
     mavlink,
     new_codec,
     parse_datagram,
+    resign,
 )
 from sitl.param_table import ParamTable
 from sitl.plant import Plant
@@ -31,6 +33,17 @@ Outgoing = list[tuple[bytes, Address]]
 HEARTBEAT_PERIOD_S = 1.0
 TRUTH_LOSS_PERIOD_US = 100_000  # W_TRUE at 10 Hz, and at once when it changes
 PEER_EXPIRY_S = 5.0
+PLANT_LINK_ID = 0  # MAVLink 2 signing link id of the plant's frames
+# What a signed plant takes from signed frames only (SPEC 4): anything that commands.
+COMMANDS = frozenset(
+    (
+        mavlink.MAVLINK_MSG_ID_SERVO_OUTPUT_RAW,
+        mavlink.MAVLINK_MSG_ID_PARAM_SET,
+        mavlink.MAVLINK_MSG_ID_COMMAND_LONG,
+        mavlink.MAVLINK_MSG_ID_COMMAND_INT,
+        mavlink.MAVLINK_MSG_ID_SET_POSITION_TARGET_LOCAL_NED,
+    )
+)
 
 
 class TimeMode(enum.Enum):
@@ -49,6 +62,7 @@ class InputCounters:
     pwm_clamped: int = 0
     bad_value: int = 0  # NaN/Inf or out-of-range fields, refused parameter writes
     duplicate_cmd: int = 0  # lockstep resends: answered, not stepped
+    bad_signature: int = 0  # signing on: unsigned, badly signed or replayed commands
 
     def total(self) -> int:
         return sum(getattr(self, f.name) for f in fields(self) if f.name != "duplicate_cmd")
@@ -60,11 +74,20 @@ class InputCounters:
 class PlantEndpoint:
     """MAVLink behaviour of the plant (SPEC 2.2-2.4, 4)."""
 
-    def __init__(self, plant: Plant, mode: TimeMode, options: SitlOptions) -> None:
+    def __init__(
+        self,
+        plant: Plant,
+        mode: TimeMode,
+        options: SitlOptions,
+        signing_key: bytes | None = None,
+    ) -> None:
         self.plant = plant
         self.mode = mode
         self.options = options
         self.codec = new_codec()
+        self.signing = signing_key is not None
+        if signing_key is not None:  # commands only when signed; telemetry requests either way
+            enable_signing(self.codec, signing_key, PLANT_LINK_ID, lambda i: i not in COMMANDS)
         self.params = ParamTable({"SIM_TRUTH": 1.0 if options.publish_truth else 0.0})
         self.counters = InputCounters()
         self.steps = 0
@@ -80,7 +103,7 @@ class PlantEndpoint:
         self._reported_total = 0
         self._last_truth_loss: tuple[float, ...] | None = None
         self._last_truth_loss_us = -TRUTH_LOSS_PERIOD_US
-        self._answer = b"".join(self._state_frames())
+        self._frames = self._state_frames()  # the last answer, for a resent command
 
     # ---- inbound -------------------------------------------------------------------
 
@@ -95,6 +118,8 @@ class PlantEndpoint:
                 reason = getattr(msg, "reason", "")
                 if "CRC" in reason:
                     self.counters.bad_crc += 1
+                elif "signature" in reason:
+                    self.counters.bad_signature += 1
                 else:
                     self.counters.garbage += 1
                 continue
@@ -140,7 +165,7 @@ class PlantEndpoint:
         ):
             out.append((telemetry.heartbeat_frame(self.codec), addr))
         if self.mode is TimeMode.LOCKSTEP:
-            out.append((self._answer, addr))  # a new client learns the current state
+            out.append((self._answer(), addr))  # a new client learns the current state
             # A lockstep client is driving: no wall-clock heartbeat of its own from now on,
             # so the frames of a run do not depend on how fast it went.
             self._last_step_wall_s = self._last_heartbeat_wall_s = now_s
@@ -166,7 +191,7 @@ class PlantEndpoint:
             return []
         if msg.time_usec == self._last_cmd_time:
             self.counters.duplicate_cmd += 1
-            return [(self._answer, addr)]
+            return [(self._answer(), addr)]
         self._last_cmd_time = msg.time_usec
         self._last_step_wall_s = now_s
         self.command = command
@@ -285,8 +310,14 @@ class PlantEndpoint:
         """Step the physics one period under the held command and encode the answer."""
         self.plant.step(self.command)
         self.steps += 1
-        self._answer = b"".join(self._state_frames())
-        return self._answer
+        self._frames = self._state_frames()
+        return b"".join(self._frames)
+
+    def _answer(self) -> bytes:
+        """The last state again (the same frames; signed afresh, or they would be replays)."""
+        if self.signing:
+            return b"".join(resign(self.codec, f) for f in self._frames)
+        return b"".join(self._frames)
 
     def _state_frames(self) -> list[bytes]:
         p = self.plant

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import contextlib
+import ipaddress
 import select
 import socket
 
@@ -21,6 +22,14 @@ def parse_listen_url(url: str) -> tuple[str, int]:
     if port > 65535:
         raise ConfigError(f"--listen {url!r}: port must be 0..65535")
     return host, port
+
+
+def is_loopback(host: str) -> bool:
+    """Whether ``host`` is this machine only (127.0.0.0/8, ::1, localhost)."""
+    try:
+        return ipaddress.ip_address(socket.gethostbyname(host)).is_loopback
+    except (OSError, ValueError):
+        return False
 
 
 class UdpServer:

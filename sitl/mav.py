@@ -2,13 +2,20 @@
 
 from __future__ import annotations
 
+import hashlib
 import os
+import time
+import types
+from collections.abc import Callable
+from pathlib import Path
 
 os.environ["MAVLINK20"] = "1"  # must precede the pymavlink import (SPEC 4)
 
 from pymavlink.dialects.v20 import common as mavlink
 from pymavlink.dialects.v20.common import MAVLink as Codec
 from pymavlink.dialects.v20.common import MAVLink_message as Message
+
+from sitl.errors import ConfigError
 
 PLANT_SYSTEM = 1
 PLANT_COMPONENT = mavlink.MAV_COMP_ID_AUTOPILOT1  # 1
@@ -37,13 +44,80 @@ def parse_datagram(codec: Codec, data: bytes) -> tuple[list[Message], int]:
     return messages, leftover
 
 
+# ---- MAVLink 2 signing (SPEC 4) ------------------------------------------------------
+
+KEY_BYTES = 32
+SIGNING_EPOCH_S = 1_420_070_400  # 2015-01-01: signing time stamps count 10 us from here
+NEW_STREAM_SLACK = 6_000_000  # 60 s in 10 us units: how old a new stream's first frame may be
+
+
+def load_signing_key(path: str) -> bytes:
+    """The 32-byte secret: a file of exactly 32 bytes is the key itself; anything else is a
+    passphrase, hashed with SHA-256 as MAVProxy's ``signing setup PASSPHRASE`` does."""
+    try:
+        data = Path(path).read_bytes()
+    except OSError as exc:
+        raise ConfigError(f"--signing-key {path}: cannot read ({exc.strerror})") from None
+    if len(data) == KEY_BYTES:
+        return data
+    passphrase = data.strip()
+    if not passphrase:
+        raise ConfigError(f"--signing-key {path}: empty (a 32-byte key or a passphrase)")
+    return hashlib.sha256(passphrase).digest()
+
+
+def enable_signing(
+    codec: Codec, key: bytes, link_id: int, unsigned_ok: Callable[[int], bool]
+) -> None:
+    """Sign every frame ``codec`` packs and accept, of the frames it decodes, only those
+    with a valid signature and a fresh time stamp, or unsigned ones ``unsigned_ok`` allows
+    by message id. Rejected frames decode as BAD_DATA ("Invalid signature")."""
+    codec.signing.secret_key = key
+    codec.signing.sign_outgoing = True
+    codec.signing.link_id = link_id
+    codec.signing.timestamp = round((time.time() - SIGNING_EPOCH_S) * 100_000)
+    codec.signing.allow_unsigned_callback = lambda mav, msg_id: unsigned_ok(msg_id)
+    codec.check_signature = types.MethodType(_check_signature, codec)
+
+
+def _check_signature(self: Codec, msgbuf: bytearray, src_system: int, src_component: int) -> bool:
+    """pymavlink's check in the safe order: the signature first, then the time stamp.
+    (pymavlink records a frame's time stamp before it verifies the signature, so a single
+    forged frame with a future time stamp would lock the genuine stream out.)"""
+    digest = hashlib.sha256(self.signing.secret_key + bytes(msgbuf[:-6])).digest()[:6]
+    if digest != bytes(msgbuf[-6:]):
+        return False
+    timestamp = int.from_bytes(msgbuf[-12:-6], "little")
+    stream = (msgbuf[-13], src_system, src_component)
+    last = self.signing.stream_timestamps.get(stream)
+    if last is not None and timestamp <= last:
+        return False  # a replayed (or reordered) frame
+    if last is None and timestamp + NEW_STREAM_SLACK < self.signing.timestamp:
+        return False  # a new stream that starts with an old frame
+    self.signing.stream_timestamps[stream] = timestamp
+    self.signing.timestamp = max(self.signing.timestamp, timestamp)
+    return True
+
+
+def resign(codec: Codec, frame: bytes) -> bytes:
+    """A signed frame signed again with a fresh time stamp: a lockstep answer sent twice
+    must not look like a replay to the receiver."""
+    head = frame[:-13] + bytes([codec.signing.link_id])
+    head += codec.signing.timestamp.to_bytes(6, "little")
+    codec.signing.timestamp += 1  # as pymavlink does: use the stamp, then move past it
+    return head + hashlib.sha256(codec.signing.secret_key + head).digest()[:6]
+
+
 __all__ = [
     "COMPANION_COMPONENT",
     "PLANT_COMPONENT",
     "PLANT_SYSTEM",
     "Codec",
     "Message",
+    "enable_signing",
+    "load_signing_key",
     "mavlink",
     "new_codec",
     "parse_datagram",
+    "resign",
 ]

@@ -21,11 +21,12 @@ pymavlink (its own CRC). ``bench/fuzz_frames.py`` runs the same harness for long
 
 from __future__ import annotations
 
+import functools
 import math
 import random
 import struct
 from collections import Counter
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 from typing import Any
 
 import numpy as np
@@ -40,7 +41,7 @@ from companion.link.telemetry import StateAssembler
 from companion.scenario import CompanionScenario
 from companion.session import Session
 from sitl import mav
-from sitl.endpoint import PlantEndpoint, TimeMode
+from sitl.endpoint import InputCounters, PlantEndpoint, TimeMode
 from sitl.param_table import SPECS
 from sitl.plant import Plant
 from sitl.scenario import PlantScenario
@@ -304,7 +305,8 @@ def _src(m: Any) -> tuple[int, int]:
 
 # ---- target 1: the plant ------------------------------------------------------------------
 
-PLANT_COUNTERS = ("bad_crc", "garbage", "unknown_id", "foreign", "bad_value", "duplicate_cmd")
+# Every per-frame counter the endpoint has (a new one must then be predicted, or stay 0).
+PLANT_COUNTERS = tuple(f.name for f in fields(InputCounters) if f.name != "pwm_clamped")
 ACTED = ("stepped", "answered", "applied")
 # Outcomes that no counter sees: answered COMMAND_ACK UNSUPPORTED, and own-system frames
 # of a kind the plant does not handle.
@@ -351,7 +353,9 @@ def plant_outcome(m: Any, last_time_usec: int | None) -> str:
 
 
 def clamped_channels(m: Any) -> int:
-    return sum(not 1000 <= us <= 2000 for us in (m.servo1_raw, m.servo2_raw, m.servo3_raw, m.servo4_raw))
+    return sum(
+        not 1000 <= us <= 2000 for us in (m.servo1_raw, m.servo2_raw, m.servo3_raw, m.servo4_raw)
+    )
 
 
 def expected_command(m: Any, pwm_max_norm: float) -> tuple[float, ...]:
@@ -391,15 +395,16 @@ class PlantHarness:
                 self.last_time_usec = m.time_usec
             if outcome == "ignored":
                 self.tally[f"ignored {m.get_type()}"] += 1
-        before, steps0 = _plant_counts(self.ep), self.ep.steps
+        before, steps0, total0 = _plant_counts(self.ep), self.ep.steps, self.ep.counters.total()
 
         self.ep.on_datagram(data, ADDR, now_s)
 
         after = _plant_counts(self.ep)
         delta = {k: after[k] - before[k] for k in after}
-        assert {k: delta[k] for k in PLANT_COUNTERS} == {k: outcomes[k] for k in PLANT_COUNTERS}
-        assert delta["pwm_clamped"] == clamped
-        assert self.ep.steps - steps0 == len(stepped)
+        got = {k: delta[k] for k in PLANT_COUNTERS}
+        assert got == {k: outcomes[k] for k in PLANT_COUNTERS}, (got, outcomes)
+        assert delta["pwm_clamped"] == clamped, (delta, clamped)
+        assert self.ep.steps - steps0 == len(stepped), (self.ep.steps - steps0, outcomes)
         for m in stepped:  # the plant stepped on exactly these: each one a real, whole frame
             buf = bytes(m.get_msgbuf())
             assert buf in data and is_valid_companion_servo_frame(buf), buf.hex()
@@ -408,13 +413,18 @@ class PlantHarness:
         assert all(math.isfinite(u) and 0.0 <= u <= u_max for u in cmd), cmd
         if stepped:
             want = expected_command(stepped[-1], u_max)
-            assert all(math.isclose(a, b, abs_tol=1e-15) for a, b in zip(cmd, want, strict=True))
+            assert all(math.isclose(a, b, abs_tol=1e-15) for a, b in zip(cmd, want, strict=True)), (
+                cmd,
+                want,
+            )
         # Every frame, and every truncated tail, is in exactly one place:
         counted = sum(delta[k] for k in PLANT_COUNTERS)
         acted = sum(outcomes[k] for k in ACTED)
         uncounted = sum(outcomes[k] for k in PLANT_UNCOUNTED)
-        assert len(messages) + truncated == counted + acted + uncounted
-        assert counted == self.ep.counters.total() - after["pwm_clamped"] + after["duplicate_cmd"]
+        assert len(messages) + truncated == counted + acted + uncounted, outcomes
+        # ... and ``total()`` is those counters, less the resends, plus the clamped channels:
+        total = self.ep.counters.total() - total0
+        assert total == counted - delta["duplicate_cmd"] + delta["pwm_clamped"], (total, delta)
         self.tally.update(outcomes)
         self.tally["frames"] += len(messages)
         self.tally["truncated tails"] += truncated
@@ -509,14 +519,10 @@ def forwarded_to_gcs(m: Any) -> bool:
     return kind in ("ATTITUDE", "LOCAL_POSITION_NED") and m.time_boot_ms % 20 == 0
 
 
-_CORE: list[CompanionCore] = []
-
-
+@functools.cache
 def shared_core() -> CompanionCore:
     """One core for every session: ``run(0.0)`` only handshakes, it never steps the core."""
-    if not _CORE:
-        _CORE.append(CompanionCore(CompanionScenario()))
-    return _CORE[0]
+    return CompanionCore(CompanionScenario())
 
 
 class CompanionHarness:
@@ -525,9 +531,8 @@ class CompanionHarness:
     def __init__(self) -> None:
         self.plant, self.gcs_link = MemoryLink(), MemoryLink()
         self.recorder = MemoryRecorder()
-        self.session = Session(
-            shared_core(), self.plant, GroundStation(self.gcs_link), recorder=self.recorder  # type: ignore[arg-type]
-        )
+        gcs = GroundStation(self.gcs_link)
+        self.session = Session(shared_core(), self.plant, gcs, recorder=self.recorder)
         self.session.assembler = WatchedAssembler()
         self.codec = companion_codec.new_codec(PLANT_SYS, PLANT_COMP)
         self.valid_halves: dict[str, set[int]] = {"ATTITUDE": set(), "LOCAL_POSITION_NED": set()}
@@ -537,11 +542,11 @@ class CompanionHarness:
         s, assembler = self.session, self.session.assembler
         assert isinstance(assembler, WatchedAssembler)
         outcomes: Counter[str] = Counter()
-        forwarded, recorded, truth_json = [], [], 0
+        forwarded, recorded, n_messages, n_truncated, truth_json = [], [], 0, 0, 0
         for data in datagrams:
             messages, truncated = decode(data)
+            n_messages, n_truncated = n_messages + len(messages), n_truncated + truncated
             outcomes["bad_frames"] += truncated
-            self.tally["truncated tails"] += truncated
             for m in messages:
                 outcome = companion_outcome(m)
                 outcomes[outcome] += 1
@@ -549,16 +554,15 @@ class CompanionHarness:
                 if forwarded_to_gcs(m):
                     forwarded.append(bytes(m.get_msgbuf()))
                     if outcome == "rejected":
-                        self.tally["rejected, forwarded to the GCS anyway"] += 1
+                        self.tally["rejected, yet forwarded to the GCS"] += 1
                 if outcome == "state half":
                     self.valid_halves[m.get_type()].add(m.time_boot_ms)
                 if m.get_type() == "NAMED_VALUE_FLOAT" and m.name.startswith("W_TRUE"):
                     truth_json += m.name[6:].isdigit()
                 if outcome in ("truth", "forwarded") and _src(m) != (PLANT_SYS, PLANT_COMP):
-                    self.tally[f"{outcome} from {_src(m)} (not the plant)"] += 1
+                    self.tally[f"{outcome}, yet not from the plant (1, 1)"] += 1
                 if outcome == "ignored":
                     self.tally[f"ignored {m.get_type()}"] += 1
-            self.tally["frames"] += len(messages)
         sentinel = [
             self.codec.attitude_encode(SENTINEL_MS, *[0.0] * 6).pack(self.codec),
             self.codec.local_position_ned_encode(SENTINEL_MS, 0, 0, -0.5, 0, 0, 0).pack(self.codec),
@@ -566,38 +570,30 @@ class CompanionHarness:
         for half in self.valid_halves.values():
             half.add(SENTINEL_MS)
         rx0, bad0, rej0 = s.frames["plant_rx"], s.counters.bad_frames, assembler.rejected
-        gcs0, rec0, json0, states0 = (
-            len(self.gcs_link.sent),
-            len(self.recorder.raw_frames),
-            len(self.recorder.json_records),
-            len(assembler.states),
-        )
+        gcs0, rec0 = len(self.gcs_link.sent), len(self.recorder.raw_frames)
+        json0, states0 = len(self.recorder.json_records), len(assembler.states)
         self.plant.inbox = [*datagrams, *sentinel]
 
-        summary = s.run(0.0)  # the handshake: receive until a state, here at the latest the sentinel
+        summary = s.run(0.0)  # the handshake: receive until a state (the sentinel's at the latest)
 
-        n_frames = sum(outcomes.values()) - outcomes["bad_frames"] + (
-            s.counters.bad_frames - bad0 - sum(decode(d)[1] for d in datagrams)
-        )
-        del n_frames  # (the identity below says it more plainly)
-        assert s.frames["plant_rx"] - rx0 == self.tally_frames(datagrams) + 2
-        assert s.counters.bad_frames - bad0 == outcomes["bad_frames"]
-        assert assembler.rejected - rej0 == outcomes["rejected"]
-        assert summary["bad_frames"] == s.counters.bad_frames + assembler.rejected
-        assert self.gcs_link.sent[gcs0:] == forwarded
-        assert self.recorder.raw_frames[rec0:] == [*recorded, *map(bytes, sentinel)]
-        assert len(self.recorder.json_records) - json0 == truth_json
+        assert s.frames["plant_rx"] - rx0 == n_messages + len(sentinel), "plant_rx"
+        assert s.counters.bad_frames - bad0 == outcomes["bad_frames"], ("bad_frames", outcomes)
+        assert assembler.rejected - rej0 == outcomes["rejected"], ("rejected", outcomes)
+        assert summary["bad_frames"] == s.counters.bad_frames + assembler.rejected, summary
+        assert self.gcs_link.sent[gcs0:] == forwarded, "forwarded to the ground station"
+        assert self.recorder.raw_frames[rec0:] == [*recorded, *sentinel], "recorded raw"
+        assert len(self.recorder.json_records) - json0 == truth_json, "truth_fault records"
         for t_ms, x in assembler.states[states0:]:
             assert x.shape == (12,) and np.all(np.isfinite(x)), (t_ms, x)
             assert all(t_ms in half for half in self.valid_halves.values()), t_ms
         for rec in self.recorder.json_records[json0:]:
             if not math.isfinite(rec["w"]):
                 self.tally["truth_fault record with non-finite w"] += 1
+        # Every frame, and every truncated tail, is in exactly one place:
+        assert n_messages + n_truncated == sum(outcomes.values()), outcomes
         self.tally.update(outcomes)
-
-    @staticmethod
-    def tally_frames(datagrams: list[bytes]) -> int:
-        return sum(len(decode(d)[0]) for d in datagrams)
+        self.tally["frames"] += n_messages
+        self.tally["truncated tails"] += n_truncated
 
 
 # ---- target 3: the ground-station port ----------------------------------------------------
@@ -625,7 +621,7 @@ def expected_goal(m: Any) -> tuple[float, float, float] | None:
 class GcsHarness:
     def __init__(self) -> None:
         self.link = MemoryLink()
-        self.gcs = GroundStation(self.link)  # type: ignore[arg-type]
+        self.gcs = GroundStation(self.link)
         self.tally: Counter[str] = Counter()
 
     def feed(self, datagrams: list[bytes]) -> None:
@@ -644,14 +640,17 @@ class GcsHarness:
                 if outcome == "goal":
                     want.append(expected_goal(m))
                 elif outcome == "ignored":
-                    self.tally[f"ignored {m.get_type()}"] += 1
+                    kind = m.get_type()
+                    if kind == "SET_POSITION_TARGET_LOCAL_NED":
+                        kind = "SET_POSITION_TARGET (target_system not 0/1)"
+                    self.tally[f"ignored {kind}"] += 1
         bad0 = self.gcs.bad_frames
         self.link.inbox = list(datagrams)
 
         goals = self.gcs.goals()
 
-        assert self.gcs.bad_frames - bad0 == outcomes["bad_frames"]
-        assert len(goals) == len(want) == outcomes["goal"]
+        assert self.gcs.bad_frames - bad0 == outcomes["bad_frames"], ("bad_frames", outcomes)
+        assert len(goals) == len(want) == outcomes["goal"], (goals, want)
         for got, expect in zip(goals, want, strict=True):
             if expect is None:
                 assert isinstance(got, str), got
@@ -660,19 +659,19 @@ class GcsHarness:
                 assert isinstance(got, tuple) and got == expect, (got, expect)
                 assert all(isinstance(v, float) and math.isfinite(v) for v in got), got
                 self.tally["goal accepted"] += 1
-        assert n_frames == outcomes["bad_frames"] + outcomes["goal"] + outcomes["ignored"]
+        assert n_frames == outcomes["bad_frames"] + outcomes["goal"] + outcomes["ignored"], outcomes
         self.tally.update(outcomes)
 
 
 # ---- the short run --------------------------------------------------------------------------
 
-random_case = st.lists(st.binary(max_size=MAX_RANDOM_BYTES), min_size=1, max_size=4)
-
 
 def case_strategy(kind: str) -> st.SearchStrategy[list[bytes]]:
-    if kind == "random":
-        return random_case
-    return st.randoms(use_true_random=False).map(lambda rng: make_case(rng, kind))
+    """Hypothesis drives the bench's generator; random bytes also come from its own."""
+    generated = st.randoms(use_true_random=False).map(lambda rng: make_case(rng, kind))
+    if kind != "random":
+        return generated
+    return st.lists(st.binary(max_size=MAX_RANDOM_BYTES), min_size=1, max_size=4) | generated
 
 
 def short_run(n: int) -> Any:

@@ -23,8 +23,9 @@ from companion import scenario as scenario_mod
 from companion.cli.main import Parser, join_negative_values
 from companion.core import CompanionCore, StepOutput
 from companion.errors import ConfigError
+from companion.link.codec import load_signing_key
 from companion.link.ground_station import GroundStation
-from companion.link.udp import UdpServerLink, open_link, parse_url
+from companion.link.udp import UdpServerLink, is_loopback, open_link, parse_url
 from companion.log.record import RecordingLink
 from companion.log.writer import Recorder
 from companion.session import LinkError, Session
@@ -67,6 +68,12 @@ def build_parser() -> Parser:
     p.add_argument("--result", metavar="FILE", help="write this flight's summary record (JSON)")
     p.add_argument("--record", metavar="FILE.mcap", help="record every frame and decision to MCAP")
     p.add_argument("--quiet", action="store_true", help="no progress lines")
+    p.add_argument(
+        "--signing-key",
+        metavar="FILE",
+        help="MAVLink 2 signing on the plant link and the ground-station port: a 32-byte key "
+        "file, or a passphrase file (SHA-256, as MAVProxy's 'signing setup')",
+    )
     return p
 
 
@@ -78,6 +85,7 @@ def main(argv: list[str] | None = None) -> int:
             raise ConfigError(
                 f"--plant {args.plant!r}: the companion connects: use udpout:HOST:PORT"
             )
+        key = load_signing_key(args.signing_key) if args.signing_key else None
         core = CompanionCore(sc)
         plant = open_link(args.plant)
         gcs_link = open_link(args.gcs) if args.gcs else None
@@ -88,10 +96,19 @@ def main(argv: list[str] | None = None) -> int:
     if isinstance(gcs_link, UdpServerLink):
         host, port = gcs_link.address
         print(f"qball-companion: ground station on udpin:{host}:{port}", flush=True)
-    session = Session(core, plant, None, lockstep=not args.realtime, recorder=recorder)
+        if key is None and not is_loopback(host):
+            print(
+                f"qball-companion: warning: ground-station port on {host} without "
+                "--signing-key: anyone who can reach it can send goals",
+                file=sys.stderr,
+                flush=True,
+            )
+    session = Session(
+        core, plant, None, lockstep=not args.realtime, recorder=recorder, signing_key=key
+    )
     if gcs_link is not None:
         link = gcs_link if recorder is None else RecordingLink(gcs_link, recorder, session.log_ns)
-        session.gcs = GroundStation(link)
+        session.gcs = GroundStation(link, key)
     _install_stop(session)
     if not args.quiet:
         session.on_step = _progress(sc.duration_s)

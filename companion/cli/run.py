@@ -49,6 +49,9 @@ def add_parsers(sub: Any) -> None:
         help="mode to fly (repeatable; default: the scenario's)",
     )
     run.add_argument("--realtime", action="store_true", help="fly on the wall clock at 200 Hz")
+    run.add_argument(
+        "--signing-key", metavar="FILE", help="MAVLink 2 signing on both links (see qball-sitl)"
+    )
     run.add_argument("--quiet", action="store_true", help="no progress lines")
     run.set_defaults(run=_run)
     demo = sub.add_parser(
@@ -77,10 +80,19 @@ def _run(args: argparse.Namespace) -> int:
     scenario = scenario_mod.find(args.scenario)
     sc = scenario_mod.load(scenario)  # a bad file stops here with one line, before --out
     modes = args.mode or [sc.mode.value]
-    return fly(scenario, Path(args.out), modes, args.realtime, args.quiet)
+    if args.signing_key and not Path(args.signing_key).is_file():
+        raise ConfigError(f"--signing-key {args.signing_key}: no such file")
+    return fly(scenario, Path(args.out), modes, args.realtime, args.quiet, args.signing_key)
 
 
-def fly(scenario: Path, out: Path, modes: list[str], realtime: bool, quiet: bool) -> int:
+def fly(
+    scenario: Path,
+    out: Path,
+    modes: list[str],
+    realtime: bool,
+    quiet: bool,
+    signing_key: str | None = None,
+) -> int:
     created = not out.exists()
     try:
         out.mkdir(parents=True, exist_ok=True)
@@ -91,7 +103,7 @@ def fly(scenario: Path, out: Path, modes: list[str], realtime: bool, quiet: bool
         for mode in modes:
             if not quiet:
                 print(f"== {mode} ==", flush=True)
-            results[mode] = _fly_one(scenario, out, mode, realtime, quiet)
+            results[mode] = _fly_one(scenario, out, mode, realtime, quiet, signing_key)
             (out / "summary.json").write_text(json.dumps(results, indent=2) + "\n")
     finally:
         if created and not any(out.iterdir()):  # nothing flew: leave nothing behind
@@ -101,12 +113,16 @@ def fly(scenario: Path, out: Path, modes: list[str], realtime: bool, quiet: bool
     return 0 if all(r.get("ok") for r in results.values()) else 1
 
 
-def _fly_one(scenario: Path, out: Path, mode: str, realtime: bool, quiet: bool) -> dict[str, Any]:
+def _fly_one(
+    scenario: Path, out: Path, mode: str, realtime: bool, quiet: bool, signing_key: str | None
+) -> dict[str, Any]:
     """One mode: the plant, then the companion against it; the companion's result record."""
     env = dict(os.environ, OPENBLAS_NUM_THREADS="1", PYTHONUNBUFFERED="1")
-    clock = ["--realtime"] if realtime else []
+    common = ["--realtime"] if realtime else []  # options both processes take
+    if signing_key:
+        common += ["--signing-key", signing_key]
     plant = subprocess.Popen(
-        _plant_args(scenario, mode, clock),
+        _plant_args(scenario, mode, common),
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
@@ -118,7 +134,7 @@ def _fly_one(scenario: Path, out: Path, mode: str, realtime: bool, quiet: bool) 
     try:
         port = _plant_port(plant)
         companion = subprocess.Popen(
-            _companion_args(scenario, out, mode, port, clock),
+            _companion_args(scenario, out, mode, port, common),
             stdout=subprocess.PIPE,
             stderr=subprocess.STDOUT,
             text=True,
@@ -147,17 +163,17 @@ def _fly_one(scenario: Path, out: Path, mode: str, realtime: bool, quiet: bool) 
     return record
 
 
-def _plant_args(scenario: Path, mode: str, clock: list[str]) -> list[str]:
+def _plant_args(scenario: Path, mode: str, common: list[str]) -> list[str]:
     """``qball-sitl`` on a free loopback port; ``nominal`` flies without the faults."""
     args = [sys.executable, "-m", "sitl", "--listen", "udpin:127.0.0.1:0"]
-    args += ["--scenario", str(scenario), *clock]
+    args += ["--scenario", str(scenario), *common]
     if mode == scenario_mod.Mode.NOMINAL.value:
         args.append("--no-faults")
     return args
 
 
 def _companion_args(
-    scenario: Path, out: Path, mode: str, plant_port: int, clock: list[str]
+    scenario: Path, out: Path, mode: str, plant_port: int, common: list[str]
 ) -> list[str]:
     """``qball-companion`` against the plant, recording ``DIR/<mode>.mcap``."""
     return [
@@ -165,7 +181,7 @@ def _companion_args(
         *("--plant", f"udpout:127.0.0.1:{plant_port}", "--gcs", "udpin:127.0.0.1:0"),
         *("--scenario", str(scenario), "--mode", mode),
         *("--result", str(out / f"{mode}.result.json"), "--record", str(out / f"{mode}.mcap")),
-        *clock,
+        *common,
     ]
 
 

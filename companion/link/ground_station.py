@@ -13,7 +13,7 @@ from typing import Any
 import numpy as np
 
 from companion.frames import xyz_to_ned
-from companion.link.codec import SYSTEM, mavlink, new_codec, parse_datagram, u32
+from companion.link.codec import SYSTEM, enable_signing, mavlink, new_codec, parse_datagram, u32
 from companion.link.udp import Link
 from companion.state import IVX, IVY, IVZ, IX, IY, IZ
 
@@ -32,11 +32,25 @@ ACC_IGNORED = (
 )
 
 
+# What the port takes from signed frames only when signing is on (SPEC 4): what commands.
+COMMANDS = frozenset(
+    (
+        mavlink.MAVLINK_MSG_ID_SET_POSITION_TARGET_LOCAL_NED,
+        mavlink.MAVLINK_MSG_ID_COMMAND_LONG,
+        mavlink.MAVLINK_MSG_ID_COMMAND_INT,
+        mavlink.MAVLINK_MSG_ID_PARAM_SET,
+    )
+)
+
+
 class GroundStation:
-    def __init__(self, link: Link) -> None:
+    def __init__(self, link: Link, signing_key: bytes | None = None, link_id: int = 2) -> None:
         self.link = link
         self.codec = new_codec()
+        if signing_key is not None:  # a ground station's heartbeat may come unsigned
+            enable_signing(self.codec, signing_key, link_id, lambda msg_id: msg_id not in COMMANDS)
         self.bad_frames = 0  # truncated or undecodable datagrams from the ground station
+        self.bad_signature = 0  # signing on: commands unsigned, badly signed or replayed
 
     def forward(self, msg: Any) -> None:
         if msg.get_type() in FORWARDED:
@@ -91,7 +105,9 @@ class GroundStation:
             self.bad_frames += truncated > 0
             for m in messages:
                 kind = m.get_type()
-                if kind == "BAD_DATA" or kind.startswith("UNKNOWN_"):
+                if kind == "BAD_DATA" and "signature" in getattr(m, "reason", ""):
+                    self.bad_signature += 1
+                elif kind == "BAD_DATA" or kind.startswith("UNKNOWN_"):
                     self.bad_frames += 1
                 elif kind == "SET_POSITION_TARGET_LOCAL_NED" and m.target_system in (0, SYSTEM):
                     out.append(_goal(m))

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import collections
 import contextlib
+import ipaddress
 import select
 import socket
 from typing import Protocol
@@ -25,6 +26,14 @@ class Link(Protocol):
     def recv(self, timeout_s: float) -> list[bytes]: ...
 
     def close(self) -> None: ...
+
+
+def is_loopback(host: str) -> bool:
+    """Whether ``host`` is this machine only (127.0.0.0/8, ::1, localhost)."""
+    try:
+        return ipaddress.ip_address(socket.gethostbyname(host)).is_loopback
+    except (OSError, ValueError):
+        return False
 
 
 def parse_url(url: str) -> tuple[str, str, int]:
