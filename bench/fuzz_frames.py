@@ -23,7 +23,9 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 from tests.test_fuzz_frames import (  # noqa: E402  (the harness is the test's)
     CASE_KINDS,
+    OUTCOMES,
     PLANT_COUNTERS,
+    PLANT_NOT_IN_TOTAL,
     CompanionHarness,
     GcsHarness,
     PlantHarness,
@@ -32,37 +34,44 @@ from tests.test_fuzz_frames import (  # noqa: E402  (the harness is the test's)
 
 MAX_REPORTED = 5
 
-# Row order per target: (label, what it means). Anything else the harness tallied (the
-# kinds of ignored frames, observations) is printed after these.
+# Row order per target: (label, what it means). Anything else the harness tallied (which
+# kinds of frame an outcome was) is printed after these. Every frame and truncated tail is
+# counted, acted on, or benign (OUTCOMES); none is dropped without a trace.
 ROWS: dict[str, list[tuple[str, str]]] = {
     "plant": [
         ("frames", "decoded frames, BAD_DATA too"),
         ("truncated tails", "datagrams ending in a partial frame"),
-        *((k, f"counted: counters.{k}") for k in PLANT_COUNTERS),
+        *(
+            (k, f"counted: counters.{k}" + (" (not in total())" if k in PLANT_NOT_IN_TOTAL else ""))
+            for k in PLANT_COUNTERS
+        ),
         ("stepped", "acted: stepped the physics"),
         ("answered", "acted: answered (heartbeat, param read)"),
         ("applied", "acted: parameter set or failure injected"),
-        ("unsupported_ack", "UNCOUNTED: acked UNSUPPORTED"),
-        ("ignored", "UNCOUNTED: own system, unhandled kind"),
+        ("unsupported_ack", "acted: answered COMMAND_ACK UNSUPPORTED"),
         ("pwm_clamped channels", "counters.pwm_clamped, in channels"),
     ],
     "companion": [
         ("frames", "decoded frames, BAD_DATA too"),
         ("truncated tails", "datagrams ending in a partial frame"),
+        ("bad_signature", "counted: counters.bad_signature"),
         ("bad_frames", "counted: counters.bad_frames"),
-        ("rejected", "counted: assembler.rejected"),
+        ("foreign", "counted: counters.foreign (not (1, 1))"),
+        ("rejected", "counted: assembler.rejected (non-finite)"),
         ("state half", "acted: ATTITUDE/LOCAL_POSITION_NED kept"),
-        ("truth", "acted: W_TRUEn into the metrics"),
+        ("truth", "acted: finite W_TRUEn, metrics + record"),
         ("forwarded", "acted: HEARTBEAT/STATUSTEXT to the GCS"),
-        ("ignored", "UNCOUNTED: any other frame"),
+        ("recorded only", "benign: in the raw log, otherwise unused"),
     ],
     "ground station": [
         ("frames", "decoded frames, BAD_DATA too"),
         ("truncated tails", "datagrams ending in a partial frame"),
+        ("bad_signature", "counted: bad_signature"),
         ("bad_frames", "counted: bad_frames"),
+        ("not_for_us", "counted: not_for_us (goal for another)"),
         ("goal accepted", "acted: a finite goal tuple"),
         ("goal refused", "acted: a refusal reason"),
-        ("ignored", "UNCOUNTED: any other frame"),
+        ("not a command", "benign: not a command (heartbeat etc.)"),
     ],
 }
 TARGETS = {
@@ -141,7 +150,7 @@ def _print(
     failures: dict[str, list[str]],
     wall_s: float,
 ) -> None:
-    width = 58
+    width = 66
     head = f"{'':<{width}}" + "".join(f"{k:>11}" for k in (*CASE_KINDS, "total"))
 
     def line(label: str, values: list[int]) -> str:
@@ -167,10 +176,10 @@ def _print(
         t = Counter[str]()
         for k in CASE_KINDS:
             t.update(tallies[target, k])
-        uncounted = {"plant": ("unsupported_ack", "ignored")}.get(target, ("ignored",))
+        classes = {c: sum(t[k] for k in keys) for c, keys in OUTCOMES[target].items()}
         print(
-            f"  accounting: frames + tails = {t['frames'] + t['truncated tails']}, "
-            f"of which uncounted {sum(t[u] for u in uncounted)}"
+            f"  accounting: frames + tails = {t['frames'] + t['truncated tails']} = "
+            + " + ".join(f"{c} {n}" for c, n in classes.items())
         )
     print()
     for (what, target), n in sorted(n_fail.items()):

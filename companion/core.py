@@ -90,9 +90,12 @@ class CompanionCore:
     def step(self, t_s: float, x: np.ndarray) -> StepOutput:
         """One control period from the measured state ``x`` (12, paper frame) at ``t_s``."""
         p = self.params
+        first = self._last_t_s is None
         dt = p.control_period_s if self._last_t_s is None else t_s - self._last_t_s
         self._last_t_s = t_s
         events, self._pending_events = self._pending_events, []
+        if first:  # a companion restarted in flight picks the vehicle up where it is
+            events.extend(self.mission.join(t_s, measured_flat_state(p, x)))
         est = self.estimator.step(x)
         if est.reset is not None:
             events.append(Event(t_s, EventKind.ESTIMATOR_RESET, f"FDD reset: {est.reset}"))

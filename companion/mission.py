@@ -16,14 +16,17 @@ import numpy as np
 from companion.decision import Segment
 from companion.errors import InfeasibleError
 from companion.events import Event, EventKind
-from companion.frames import ned_to_xyz
+from companion.frames import ned_to_xyz, xyz_to_ned
 from companion.model import ModelParams
 from companion.planning.planner import Plan, plan_from_state, plan_rest_to_rest
 from companion.planning.quadrotor import Limits, reserve_share
+from companion.planning.stop import plan_stop
 from companion.planning.trajectory import Trajectory, rest_to_rest_trajectory
 from companion.scenario import MissionSpec
 
 AT_REST = 1e-6  # |derivative| below which the reference counts as at rest
+JOIN_OFFSET_M = 0.1  # a first state farther than this from the start: joined in flight
+JOIN_SPEED_MPS = 0.1  # or faster than this
 MAX_GOAL_DISTANCE_M = 100.0
 Gamma = tuple[float, float, float, float]
 
@@ -97,6 +100,34 @@ class Mission:
                 self.plan = plan
                 events.append(self.adopt(plan, t_s, "mission"))
         return self.active(t_s).reference.derivs(t_s), events
+
+    def join(self, t_s: float, measured: np.ndarray) -> list[Event]:
+        """The first state the companion sees, as flat derivatives (5, 3). A flight that
+        starts where the mission does changes nothing. One that finds the vehicle
+        elsewhere or moving (a companion restarted in flight) holds where the vehicle is,
+        after a stop planned inside the bounds if it moves; the move to the goal then
+        starts from there (at once if ``start_at_s`` has passed)."""
+        offset = float(np.linalg.norm(measured[0] - self.start_xyz))
+        speed = float(np.linalg.norm(measured[1]))
+        if offset <= JOIN_OFFSET_M and speed <= JOIN_SPEED_MPS:
+            return []
+        if speed > JOIN_SPEED_MPS:
+            hold = plan_stop(self.params, t_s, measured, self.limits()).trajectory
+        else:
+            hold = rest_to_rest_trajectory(measured[0], measured[0], t_s, 0.0)
+        self.segments = [Segment(t_s, hold)]
+        self.start_xyz = hold.goal_xyz
+        if float(np.linalg.norm(self.goal_xyz - self.start_xyz)) <= JOIN_OFFSET_M:
+            self.pending = False  # already there: hold
+        n, e, d = xyz_to_ned(*self.start_xyz)
+        return [
+            Event(
+                t_s,
+                EventKind.PLAN,
+                f"joined in flight {offset:.2f} m from the start at {speed:.2f} m/s: "
+                f"holding at ({n:.2f}, {e:.2f}, {d:.2f}) NED",
+            )
+        ]
 
     @property
     def target_xyz(self) -> np.ndarray:

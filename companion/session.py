@@ -8,6 +8,7 @@ clock: every new state is answered with a command at once.
 
 from __future__ import annotations
 
+import math
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -16,7 +17,15 @@ from typing import Any
 import numpy as np
 
 from companion.core import CompanionCore, StepOutput
-from companion.link.codec import enable_signing, mavlink, new_codec, parse_datagram, u32
+from companion.link.codec import (
+    PLANT_COMPONENT,
+    SYSTEM,
+    enable_signing,
+    mavlink,
+    new_codec,
+    parse_datagram,
+    u32,
+)
 from companion.link.ground_station import GroundStation
 from companion.link.telemetry import StateAssembler
 from companion.link.udp import Link
@@ -42,6 +51,7 @@ class LinkCounters:
     resends: int = 0
     bad_frames: int = 0
     bad_signature: int = 0  # signing on: frames from the plant unsigned, badly signed or replayed
+    foreign: int = 0  # frames on the plant link from anyone but the plant
 
 
 @dataclass
@@ -134,7 +144,9 @@ class Session:
                 "wall_time_s": time.monotonic() - wall0,
                 "resends": self.counters.resends,
                 "bad_frames": self.counters.bad_frames + self.assembler.rejected,
+                "foreign_frames": self.counters.foreign,
                 "gcs_bad_frames": self.gcs.bad_frames if self.gcs is not None else 0,
+                "gcs_goals_not_for_us": self.gcs.not_for_us if self.gcs is not None else 0,
                 "bad_signature_frames": self.counters.bad_signature
                 + (self.gcs.bad_signature if self.gcs is not None else 0),
                 "interrupted": self.stop_requested,
@@ -232,39 +244,56 @@ class Session:
                 return None
 
     def _handle(self, m: Any) -> tuple[int, np.ndarray] | None:
+        """One frame from the plant link: recorded as it came, then used if it is the
+        plant's (a state half, the truth for scoring, what the ground station sees)."""
         kind = m.get_type()
         self.frames["plant_rx"] += 1
         if self.recorder is not None:
             self.recorder.raw(
                 "plant_rx", m.get_msgbuf(), self.log_ns(), _publish_ns(m, self.log_ns())
             )
-            if kind == "NAMED_VALUE_FLOAT" and m.name.startswith("W_TRUE") and m.name[6:].isdigit():
-                self.recorder.json(
-                    "truth_fault",
-                    {"t_s": m.time_boot_ms / 1000.0, "motor": int(m.name[6:]), "w": m.value},
-                    self.log_ns(),
-                    m.time_boot_ms * 1_000_000,
-                )
         if kind == "BAD_DATA" and "signature" in getattr(m, "reason", ""):
             self.counters.bad_signature += 1
             return None
         if kind == "BAD_DATA" or kind.startswith("UNKNOWN_"):
             self.counters.bad_frames += 1
             return None
-        got = self.assembler.offer(m)
+        if (m.get_srcSystem(), m.get_srcComponent()) != (SYSTEM, PLANT_COMPONENT):
+            self.counters.foreign += 1  # only the plant speaks on this link
+            return None
         if kind == "NAMED_VALUE_FLOAT":
-            self.metrics.truth(m.time_boot_ms / 1000.0, m.name, m.value)
-        elif kind == "STATUSTEXT" and self.gcs is not None:
-            self.gcs.forward(m)  # the plant's messages reach the operator
-        if self.gcs is not None and (
-            kind == "HEARTBEAT"
-            or (
-                kind in ("ATTITUDE", "LOCAL_POSITION_NED")
-                and m.time_boot_ms % self.gcs_period_ms == 0
-            )
-        ):
-            self.gcs.forward(m)
+            self._truth(m)
+            return None
+        rejected = self.assembler.rejected
+        got = self.assembler.offer(m)
+        if self.gcs is not None and self.assembler.rejected == rejected and self._shown(kind, m):
+            self.gcs.forward(m)  # the plant's own frames, as the operator's tools expect
         return got
+
+    def _shown(self, kind: str, m: Any) -> bool:
+        """What the ground station gets of the plant's traffic: heartbeats, messages, and
+        the state at ``gcs_period_ms``."""
+        if kind in ("HEARTBEAT", "STATUSTEXT"):
+            return True
+        return (
+            kind in ("ATTITUDE", "LOCAL_POSITION_NED") and m.time_boot_ms % self.gcs_period_ms == 0
+        )
+
+    def _truth(self, m: Any) -> None:
+        """The plant's ground truth (``W_TRUEn``): for scoring and the log, never the control."""
+        self.metrics.truth(m.time_boot_ms / 1000.0, m.name, m.value)
+        if (
+            self.recorder is not None
+            and m.name.startswith("W_TRUE")
+            and m.name[6:].isdigit()
+            and math.isfinite(m.value)
+        ):
+            self.recorder.json(
+                "truth_fault",
+                {"t_s": m.time_boot_ms / 1000.0, "motor": int(m.name[6:]), "w": m.value},
+                self.log_ns(),
+                m.time_boot_ms * 1_000_000,
+            )
 
     def _send_plant(self, frame: bytes) -> None:
         self.plant.send(frame)

@@ -63,9 +63,14 @@ class InputCounters:
     bad_value: int = 0  # NaN/Inf or out-of-range fields, refused parameter writes
     duplicate_cmd: int = 0  # lockstep resends: answered, not stepped
     bad_signature: int = 0  # signing on: unsigned, badly signed or replayed commands
+    ignored: int = 0  # from our system, of a kind the plant does not take (not bad input)
 
     def total(self) -> int:
-        return sum(getattr(self, f.name) for f in fields(self) if f.name != "duplicate_cmd")
+        return sum(
+            getattr(self, f.name)
+            for f in fields(self)
+            if f.name not in ("duplicate_cmd", "ignored")
+        )
 
     def summary(self) -> str:
         return " ".join(f"{f.name}={getattr(self, f.name)}" for f in fields(self))
@@ -155,6 +160,8 @@ class PlantEndpoint:
             return handler(msg, addr)
         if src_sys != PLANT_SYSTEM:
             self.counters.foreign += 1
+        else:
+            self.counters.ignored += 1  # our system, a kind the plant does not take
         return []
 
     def _on_heartbeat(self, addr: Address, now_s: float) -> Outgoing:

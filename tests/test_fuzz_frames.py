@@ -13,10 +13,33 @@ inserted, deleted, truncated bytes); valid frames with hostile field values (NaN
 edges, wrong ids) re-encoded with a correct CRC, some in MAVLink 1 or with the signed flag.
 
 The oracle re-decodes each datagram with a fresh codec and applies the rules of the spec
-as each target implements them, so every decoded frame lands in exactly one outcome: a
-counter, or acted on, or ``ignored`` (dropped without being counted: the findings). A
-frame the plant stepped on is also checked by a validator that shares no code with
-pymavlink (its own CRC). ``bench/fuzz_frames.py`` runs the same harness for longer.
+as each target implements them, so every decoded frame (and every truncated tail) lands in
+exactly one outcome of its target's ``OUTCOMES``: a counter, acted on, or benign (the
+companion's "recorded only": kept in the raw log and otherwise unused; the ground
+station's "not a command"). There is no "dropped uncounted" outcome: such a frame is a
+counter mismatch. A frame the plant stepped on is also checked by a validator that shares
+no code with pymavlink (its own CRC). ``bench/fuzz_frames.py`` runs the same harness for
+longer.
+
+The rules, as the code has them:
+
+- plant: BAD_DATA by its reason (CRC, signature, else garbage), UNKNOWN_* ``unknown_id``;
+  HEARTBEAT answered; SERVO_OUTPUT_RAW from (1, 191) stepped (``duplicate_cmd`` for a
+  resend), else ``foreign``; the parameter and command messages ``foreign`` unless
+  addressed to (0|1, 0|1), then answered, applied, ``bad_value``, or (a COMMAND_LONG
+  other than a valid MAV_CMD_INJECT_FAILURE) answered COMMAND_ACK UNSUPPORTED; any other
+  kind ``foreign`` from another system and ``ignored`` from system 1. ``total()`` leaves
+  out ``duplicate_cmd`` and ``ignored`` and adds ``pwm_clamped`` (channels).
+- companion, plant side: every frame recorded raw; BAD_DATA with "signature"
+  ``bad_signature``, other BAD_DATA/UNKNOWN ``bad_frames``; not from (1, 1) ``foreign``;
+  NAMED_VALUE_FLOAT ``W_TRUE<digits>`` with a finite value is the truth (metrics and a
+  ``truth_fault`` record), any other one recorded only; ATTITUDE/LOCAL_POSITION_NED a
+  state half, or ``rejected`` (non-finite); HEARTBEAT/STATUSTEXT forwarded to the ground
+  station (and the accepted state halves at ``time_boot_ms % 20 == 0``); anything else
+  recorded only.
+- ground station: BAD_DATA with "signature" ``bad_signature``, other BAD_DATA/UNKNOWN
+  ``bad_frames``; SET_POSITION_TARGET_LOCAL_NED a goal (tuple or refusal) if addressed to
+  (0|1, 0|191), else ``not_for_us``; any other kind not a command.
 """
 
 from __future__ import annotations
@@ -166,6 +189,13 @@ def _valid_values(rng: random.Random, kind: str) -> tuple[Any, ...]:
         return (_t_ms(rng), f"W_TRUE{rng.randint(1, 4)}".encode(), u(0, 1))
     if kind == "statustext":
         return (rng.randint(0, 7), b"motor 2 fault", 0, 0)
+    if kind == "param_value":
+        return (rng.choice(PARAM_NAMES).encode(), u(0, 16), 9, len(PARAM_NAMES), rng.randint(0, 8))
+    if kind == "command_ack":
+        return (rng.choice((400, 420, 511)), rng.choice((0, 2, 3)))
+    if kind == "hil_state_quaternion":
+        q = (1.0, 0.0, 0.0, 0.0)
+        return (_t_ms(rng) * 1000, q, 0.0, 0.0, 0.0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, -981)
     raise ValueError(kind)
 
 
@@ -203,6 +233,20 @@ def _hostile_values(rng: random.Random, kind: str) -> tuple[Any, ...]:
         return (_uint(rng, 32), name, f(rng))
     if kind == "statustext":
         return (_uint(rng, 8), rng.randbytes(rng.randint(0, 50)), _uint(rng, 16), _uint(rng, 8))
+    if kind == "param_value":
+        name = _name(rng, PARAM_NAMES, 16)
+        return (name, f(rng), _uint(rng, 8), _uint(rng, 16), _uint(rng, 16))
+    if kind == "command_ack":
+        head = (_uint(rng, 16), _uint(rng, 8), _uint(rng, 8))
+        return (*head, rng.randint(-(2**31), 2**31 - 1), _target(rng, 1), _target(rng, 191))
+    if kind == "hil_state_quaternion":
+        q = [f(rng) for _ in range(4)]
+        ints = [rng.randint(-(2**31), 2**31 - 1) for _ in range(3)]
+        shorts = [_int16(rng) for _ in range(3)]
+        airspeeds = [_uint(rng, 16) for _ in range(2)]
+        acc = [_int16(rng) for _ in range(3)]
+        rates = [f(rng) for _ in range(3)]
+        return (_uint(rng, 64), q, *rates, *ints, *shorts, *airspeeds, *acc)
     raise ValueError(kind)
 
 
@@ -218,6 +262,10 @@ NATURAL_SOURCE = {
     "local_position_ned": ((PLANT_SYS, PLANT_COMP),),
     "named_value_float": ((PLANT_SYS, PLANT_COMP),),
     "statustext": ((PLANT_SYS, PLANT_COMP),),
+    # The plant's other frames: the companion records them and does nothing else.
+    "param_value": ((PLANT_SYS, PLANT_COMP),),
+    "command_ack": ((PLANT_SYS, PLANT_COMP),),
+    "hil_state_quaternion": ((PLANT_SYS, PLANT_COMP),),
 }
 FRAME_KINDS = tuple(NATURAL_SOURCE)
 
@@ -307,17 +355,20 @@ def _src(m: Any) -> tuple[int, int]:
 
 # Every per-frame counter the endpoint has (a new one must then be predicted, or stay 0).
 PLANT_COUNTERS = tuple(f.name for f in fields(InputCounters) if f.name != "pwm_clamped")
-ACTED = ("stepped", "answered", "applied")
-# Outcomes that no counter sees: answered COMMAND_ACK UNSUPPORTED, and own-system frames
-# of a kind the plant does not handle.
-PLANT_UNCOUNTED = ("unsupported_ack", "ignored")
+# Counters that ``InputCounters.total()`` (the "bad input" report) leaves out: not bad input.
+PLANT_NOT_IN_TOTAL = ("duplicate_cmd", "ignored")
+# Acted on: stepped the physics, answered (heartbeat, parameter read or list), a parameter
+# set or failure injected, or a COMMAND_LONG answered COMMAND_ACK UNSUPPORTED.
+PLANT_ACTED = ("stepped", "answered", "applied", "unsupported_ack")
 
 
 def plant_outcome(m: Any, last_time_usec: int | None) -> str:
     """Where one decoded frame must end up (SPEC 2.2, 2.4, 4; lockstep)."""
     kind = m.get_type()
     if kind == "BAD_DATA":
-        return "bad_crc" if "CRC" in m.reason else "garbage"
+        if "CRC" in m.reason:
+            return "bad_crc"
+        return "bad_signature" if "signature" in m.reason else "garbage"
     if kind.startswith("UNKNOWN_"):
         return "unknown_id"
     if kind == "HEARTBEAT":
@@ -394,7 +445,7 @@ class PlantHarness:
                 stepped.append(m)
                 self.last_time_usec = m.time_usec
             if outcome == "ignored":
-                self.tally[f"ignored {m.get_type()}"] += 1
+                self.tally[f"ignored: {m.get_type()}"] += 1
         before, steps0, total0 = _plant_counts(self.ep), self.ep.steps, self.ep.counters.total()
 
         self.ep.on_datagram(data, ADDR, now_s)
@@ -417,14 +468,16 @@ class PlantHarness:
                 cmd,
                 want,
             )
-        # Every frame, and every truncated tail, is in exactly one place:
+        # Every frame, and every truncated tail, is in exactly one place: a counter or acted on.
+        assert set(outcomes) <= {*PLANT_COUNTERS, *PLANT_ACTED}, outcomes
         counted = sum(delta[k] for k in PLANT_COUNTERS)
-        acted = sum(outcomes[k] for k in ACTED)
-        uncounted = sum(outcomes[k] for k in PLANT_UNCOUNTED)
-        assert len(messages) + truncated == counted + acted + uncounted, outcomes
-        # ... and ``total()`` is those counters, less the resends, plus the clamped channels:
+        acted = sum(outcomes[k] for k in PLANT_ACTED)
+        assert len(messages) + truncated == counted + acted, outcomes
+        # ... and ``total()`` is those counters, less the resends and the ignored kinds,
+        # plus the clamped channels:
         total = self.ep.counters.total() - total0
-        assert total == counted - delta["duplicate_cmd"] + delta["pwm_clamped"], (total, delta)
+        not_in_total = sum(delta[k] for k in PLANT_NOT_IN_TOTAL)
+        assert total == counted - not_in_total + delta["pwm_clamped"], (total, delta)
         self.tally.update(outcomes)
         self.tally["frames"] += len(messages)
         self.tally["truncated tails"] += truncated
@@ -496,27 +549,41 @@ def _state_fields(m: Any) -> tuple[float, ...]:
     return (m.x, m.y, m.z, m.vx, m.vy, m.vz)
 
 
+# Counted (``counters.*``, and the assembler's ``rejected``), acted on, or benign: recorded
+# only (in the raw log, which every frame is, and otherwise unused).
+COMPANION_COUNTED = ("bad_signature", "bad_frames", "foreign", "rejected")
+COMPANION_ACTED = ("state half", "truth", "forwarded")
+COMPANION_BENIGN = ("recorded only",)
+
+
+def _truth_motor(m: Any) -> int | None:
+    """The motor of a ``W_TRUE<digits>`` with a finite value (a ``truth_fault`` record)."""
+    ok = m.name.startswith("W_TRUE") and m.name[6:].isdigit() and math.isfinite(m.value)
+    return int(m.name[6:]) if ok else None
+
+
 def companion_outcome(m: Any) -> str:
     """Where one decoded frame from the plant link must end up (SPEC 2.2, 4)."""
     kind = m.get_type()
+    if kind == "BAD_DATA" and "signature" in m.reason:
+        return "bad_signature"
     if _bad(kind):
         return "bad_frames"
-    if kind in ("ATTITUDE", "LOCAL_POSITION_NED"):
-        ok = _src(m) == (PLANT_SYS, PLANT_COMP) and all(map(math.isfinite, _state_fields(m)))
-        return "state half" if ok else "rejected"
+    if _src(m) != (PLANT_SYS, PLANT_COMP):
+        return "foreign"
     if kind == "NAMED_VALUE_FLOAT":
-        truth = m.name.startswith("W_TRUE") and m.name[6:].isdigit()
-        return "truth" if truth and math.isfinite(m.value) else "ignored"
+        return "truth" if _truth_motor(m) is not None else "recorded only"
+    if kind in ("ATTITUDE", "LOCAL_POSITION_NED"):
+        return "state half" if all(map(math.isfinite, _state_fields(m))) else "rejected"
     if kind in ("HEARTBEAT", "STATUSTEXT"):
         return "forwarded"
-    return "ignored"
+    return "recorded only"
 
 
-def forwarded_to_gcs(m: Any) -> bool:
-    kind = m.get_type()
-    if kind in ("HEARTBEAT", "STATUSTEXT"):
-        return True
-    return kind in ("ATTITUDE", "LOCAL_POSITION_NED") and m.time_boot_ms % 20 == 0
+def forwarded_to_gcs(m: Any, outcome: str) -> bool:
+    """The plant's own frames the ground station gets: heartbeats, messages, and the
+    accepted state halves at the 20 ms ground-station period."""
+    return outcome == "forwarded" or (outcome == "state half" and m.time_boot_ms % 20 == 0)
 
 
 @functools.cache
@@ -542,7 +609,10 @@ class CompanionHarness:
         s, assembler = self.session, self.session.assembler
         assert isinstance(assembler, WatchedAssembler)
         outcomes: Counter[str] = Counter()
-        forwarded, recorded, n_messages, n_truncated, truth_json = [], [], 0, 0, 0
+        forwarded: list[bytes] = []
+        recorded: list[bytes] = []
+        truth: list[tuple[int | None, float, float]] = []
+        n_messages, n_truncated = 0, 0
         for data in datagrams:
             messages, truncated = decode(data)
             n_messages, n_truncated = n_messages + len(messages), n_truncated + truncated
@@ -551,25 +621,26 @@ class CompanionHarness:
                 outcome = companion_outcome(m)
                 outcomes[outcome] += 1
                 recorded.append(bytes(m.get_msgbuf()))
-                if forwarded_to_gcs(m):
+                if forwarded_to_gcs(m, outcome):
                     forwarded.append(bytes(m.get_msgbuf()))
-                    if outcome == "rejected":
-                        self.tally["rejected, yet forwarded to the GCS"] += 1
                 if outcome == "state half":
                     self.valid_halves[m.get_type()].add(m.time_boot_ms)
-                if m.get_type() == "NAMED_VALUE_FLOAT" and m.name.startswith("W_TRUE"):
-                    truth_json += m.name[6:].isdigit()
-                if outcome in ("truth", "forwarded") and _src(m) != (PLANT_SYS, PLANT_COMP):
-                    self.tally[f"{outcome}, yet not from the plant (1, 1)"] += 1
-                if outcome == "ignored":
-                    self.tally[f"ignored {m.get_type()}"] += 1
+                if outcome == "truth":
+                    truth.append((_truth_motor(m), m.value, m.time_boot_ms / 1000.0))
+                if outcome in ("foreign", "recorded only"):
+                    what = m.get_type()
+                    if what == "NAMED_VALUE_FLOAT" and m.name.startswith("W_TRUE"):
+                        digits = m.name[6:].isdigit()
+                        what += " W_TRUE" + ("n, non-finite" if digits else "<non-digits>")
+                    self.tally[f"{outcome}: {what}"] += 1
         sentinel = [
             self.codec.attitude_encode(SENTINEL_MS, *[0.0] * 6).pack(self.codec),
             self.codec.local_position_ned_encode(SENTINEL_MS, 0, 0, -0.5, 0, 0, 0).pack(self.codec),
         ]
         for half in self.valid_halves.values():
             half.add(SENTINEL_MS)
-        rx0, bad0, rej0 = s.frames["plant_rx"], s.counters.bad_frames, assembler.rejected
+        rx0, rej0 = s.frames["plant_rx"], assembler.rejected
+        c0 = {k: getattr(s.counters, k) for k in ("bad_signature", "bad_frames", "foreign")}
         gcs0, rec0 = len(self.gcs_link.sent), len(self.recorder.raw_frames)
         json0, states0 = len(self.recorder.json_records), len(assembler.states)
         self.plant.inbox = [*datagrams, *sentinel]
@@ -577,19 +648,26 @@ class CompanionHarness:
         summary = s.run(0.0)  # the handshake: receive until a state (the sentinel's at the latest)
 
         assert s.frames["plant_rx"] - rx0 == n_messages + len(sentinel), "plant_rx"
-        assert s.counters.bad_frames - bad0 == outcomes["bad_frames"], ("bad_frames", outcomes)
+        for k, v0 in c0.items():
+            assert getattr(s.counters, k) - v0 == outcomes[k], (k, outcomes)
         assert assembler.rejected - rej0 == outcomes["rejected"], ("rejected", outcomes)
         assert summary["bad_frames"] == s.counters.bad_frames + assembler.rejected, summary
+        assert summary["foreign_frames"] == s.counters.foreign, summary
         assert self.gcs_link.sent[gcs0:] == forwarded, "forwarded to the ground station"
         assert self.recorder.raw_frames[rec0:] == [*recorded, *sentinel], "recorded raw"
-        assert len(self.recorder.json_records) - json0 == truth_json, "truth_fault records"
+        records = [
+            (r["motor"], r["w"], r["t_s"])
+            for r in self.recorder.json_records[json0:]
+            if r["key"] == "truth_fault"
+        ]
+        assert len(self.recorder.json_records) - json0 == len(records), "only truth_fault"
+        assert records == truth, ("truth_fault records", records, truth)
         for t_ms, x in assembler.states[states0:]:
             assert x.shape == (12,) and np.all(np.isfinite(x)), (t_ms, x)
             assert all(t_ms in half for half in self.valid_halves.values()), t_ms
-        for rec in self.recorder.json_records[json0:]:
-            if not math.isfinite(rec["w"]):
-                self.tally["truth_fault record with non-finite w"] += 1
         # Every frame, and every truncated tail, is in exactly one place:
+        allowed = {*COMPANION_COUNTED, *COMPANION_ACTED, *COMPANION_BENIGN}
+        assert set(outcomes) <= allowed, outcomes
         assert n_messages + n_truncated == sum(outcomes.values()), outcomes
         self.tally.update(outcomes)
         self.tally["frames"] += n_messages
@@ -601,13 +679,21 @@ class CompanionHarness:
 POSITION_IGNORE_BITS = 0b111
 
 
+GCS_COUNTED = ("bad_signature", "bad_frames", "not_for_us")
+GCS_ACTED = ("goal",)  # a goal tuple or a refusal reason
+GCS_BENIGN = ("not a command",)
+
+
 def gcs_outcome(m: Any) -> str:
     kind = m.get_type()
+    if kind == "BAD_DATA" and "signature" in m.reason:
+        return "bad_signature"
     if _bad(kind):
         return "bad_frames"
-    if kind == "SET_POSITION_TARGET_LOCAL_NED" and m.target_system in (0, PLANT_SYS):
-        return "goal"
-    return "ignored"
+    if kind != "SET_POSITION_TARGET_LOCAL_NED":
+        return "not a command"
+    ours = m.target_system in (0, PLANT_SYS) and m.target_component in (0, COMPANION_COMP)
+    return "goal" if ours else "not_for_us"
 
 
 def expected_goal(m: Any) -> tuple[float, float, float] | None:
@@ -639,17 +725,16 @@ class GcsHarness:
                 outcomes[outcome] += 1
                 if outcome == "goal":
                     want.append(expected_goal(m))
-                elif outcome == "ignored":
-                    kind = m.get_type()
-                    if kind == "SET_POSITION_TARGET_LOCAL_NED":
-                        kind = "SET_POSITION_TARGET (target_system not 0/1)"
-                    self.tally[f"ignored {kind}"] += 1
-        bad0 = self.gcs.bad_frames
+                elif outcome == "not a command":
+                    self.tally[f"not a command: {m.get_type()}"] += 1
+        c0 = {k: getattr(self.gcs, k) for k in GCS_COUNTED}
         self.link.inbox = list(datagrams)
 
         goals = self.gcs.goals()
 
-        assert self.gcs.bad_frames - bad0 == outcomes["bad_frames"], ("bad_frames", outcomes)
+        for k, v0 in c0.items():
+            assert getattr(self.gcs, k) - v0 == outcomes[k], (k, outcomes)
+        assert self.link.sent == [], "goals() sends nothing"
         assert len(goals) == len(want) == outcomes["goal"], (goals, want)
         for got, expect in zip(goals, want, strict=True):
             if expect is None:
@@ -659,8 +744,22 @@ class GcsHarness:
                 assert isinstance(got, tuple) and got == expect, (got, expect)
                 assert all(isinstance(v, float) and math.isfinite(v) for v in got), got
                 self.tally["goal accepted"] += 1
-        assert n_frames == outcomes["bad_frames"] + outcomes["goal"] + outcomes["ignored"], outcomes
+        # Every frame, and every truncated tail, is in exactly one place:
+        assert set(outcomes) <= {*GCS_COUNTED, *GCS_ACTED, *GCS_BENIGN}, outcomes
+        assert n_frames == sum(outcomes.values()), outcomes
         self.tally.update(outcomes)
+
+
+# Each target's outcomes, by class: every decoded frame and truncated tail is in one.
+OUTCOMES: dict[str, dict[str, tuple[str, ...]]] = {
+    "plant": {"counted": PLANT_COUNTERS, "acted": PLANT_ACTED, "benign": ()},
+    "companion": {
+        "counted": COMPANION_COUNTED,
+        "acted": COMPANION_ACTED,
+        "benign": COMPANION_BENIGN,
+    },
+    "ground station": {"counted": GCS_COUNTED, "acted": GCS_ACTED, "benign": GCS_BENIGN},
+}
 
 
 # ---- the short run --------------------------------------------------------------------------

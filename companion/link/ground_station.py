@@ -13,7 +13,15 @@ from typing import Any
 import numpy as np
 
 from companion.frames import xyz_to_ned
-from companion.link.codec import SYSTEM, enable_signing, mavlink, new_codec, parse_datagram, u32
+from companion.link.codec import (
+    COMPONENT,
+    SYSTEM,
+    enable_signing,
+    mavlink,
+    new_codec,
+    parse_datagram,
+    u32,
+)
 from companion.link.udp import Link
 from companion.state import IVX, IVY, IVZ, IX, IY, IZ
 
@@ -51,6 +59,7 @@ class GroundStation:
             enable_signing(self.codec, signing_key, link_id, lambda msg_id: msg_id not in COMMANDS)
         self.bad_frames = 0  # truncated or undecodable datagrams from the ground station
         self.bad_signature = 0  # signing on: commands unsigned, badly signed or replayed
+        self.not_for_us = 0  # goals addressed to another system or component
 
     def forward(self, msg: Any) -> None:
         if msg.get_type() in FORWARDED:
@@ -109,8 +118,11 @@ class GroundStation:
                     self.bad_signature += 1
                 elif kind == "BAD_DATA" or kind.startswith("UNKNOWN_"):
                     self.bad_frames += 1
-                elif kind == "SET_POSITION_TARGET_LOCAL_NED" and m.target_system in (0, SYSTEM):
-                    out.append(_goal(m))
+                elif kind == "SET_POSITION_TARGET_LOCAL_NED":
+                    if m.target_system in (0, SYSTEM) and m.target_component in (0, COMPONENT):
+                        out.append(_goal(m))
+                    else:
+                        self.not_for_us += 1  # another vehicle's or the autopilot's goal
         return out
 
 

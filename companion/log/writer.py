@@ -3,7 +3,7 @@
 The control loop only appends compact records to a batch and, once per period, writes
 the pickled batch to a non-blocking pipe; a *separate process* (no GIL shared with the
 loop) turns the records into JSON views, adds them to the ``mcap`` writer (64 KiB LZ4
-chunks) and flushes a chunk at least every half second, so a ``kill -9`` of both loses
+chunks) and flushes a chunk at least every quarter second, so a ``kill -9`` of both loses
 at most that. A batch the pipe cannot take is dropped and counted, never waited for.
 Raw MAVLink frames are stored byte for byte from ``get_msgbuf()``; the decoded views
 carry JSON schemas, the vehicle and the reference also as ``foxglove.PoseInFrame``.
@@ -27,7 +27,7 @@ from typing import Any
 from companion.errors import ConfigError
 from companion.log.channels import CHANNELS, build_views
 
-FLUSH_PERIOD_NS = 500_000_000
+FLUSH_PERIOD_NS = 250_000_000  # of log time: a kill -9 loses at most this and what is in flight
 PIPE_BYTES = 1 << 20  # Linux lets an unprivileged process ask for up to 1 MiB
 BACKLOG_LIMIT = 4 << 20  # unsent bytes kept before new batches are dropped
 BATCH_PERIODS = 10  # 50 ms of control periods per write

@@ -102,7 +102,10 @@ def test_lockstep_logs_are_bit_identical(sitl_factory: Any, tmp_path: Path) -> N
     assert a.read_bytes() == b.read_bytes()
 
 
-def test_a_killed_recorder_loses_at_most_a_second(sitl_factory: Any, tmp_path: Path) -> None:
+@pytest.mark.parametrize("kill_after_s", [2.2, 3.45, 4.7])
+def test_a_killed_recorder_loses_at_most_half_a_second(
+    sitl_factory: Any, tmp_path: Path, kill_after_s: float
+) -> None:
     plant = sitl_factory("--scenario", str(SATURATING), "--realtime")
     log = tmp_path / "killed.mcap"
     env = dict(os.environ, PYTHONUNBUFFERED="1")
@@ -124,7 +127,7 @@ def test_a_killed_recorder_loses_at_most_a_second(sitl_factory: Any, tmp_path: P
         cwd=ROOT,
         start_new_session=True,
     )
-    time.sleep(4.0)
+    time.sleep(kill_after_s)
     killed_ns = time.time_ns()
     os.killpg(proc.pid, signal.SIGKILL)  # the companion and its writer process, at once
     proc.wait()
@@ -135,7 +138,7 @@ def test_a_killed_recorder_loses_at_most_a_second(sitl_factory: Any, tmp_path: P
     assert r.returncode == 0, r.stderr
     info = recover(log, tmp_path / "again.mcap")
     assert not info.complete and info.messages > 1000
-    assert killed_ns - info.last_log_ns < 1_000_000_000  # at most the last second lost
+    assert killed_ns - info.last_log_ns < 500_000_000  # at most the last half second lost
     with open(fixed, "rb") as f:
         reader = make_reader(f)
         assert reader.get_summary() is not None
