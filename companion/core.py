@@ -262,5 +262,9 @@ class CompanionCore:
     def set_goal(self, t_s: float, goal_ned_m: tuple[float, float, float]) -> Event:
         """A goal from the ground station; the event also comes out of the next step."""
         event = self.mission.new_goal(t_s, goal_ned_m)
-        self._pending_events.append(event)
+        self.report(event)
         return event
+
+    def report(self, event: Event) -> None:
+        """An event from outside the period (a goal, the link): it comes out of the next step."""
+        self._pending_events.append(event)

@@ -27,6 +27,7 @@ from companion.scenario import MissionSpec
 AT_REST = 1e-6  # |derivative| below which the reference counts as at rest
 JOIN_OFFSET_M = 0.1  # a first state farther than this from the start: joined in flight
 JOIN_SPEED_MPS = 0.1  # or faster than this
+JOIN_MIN_HEIGHT_M = 0.1  # a hold lower than this is taken at the start's height instead
 MAX_GOAL_DISTANCE_M = 100.0
 Gamma = tuple[float, float, float, float]
 
@@ -111,10 +112,12 @@ class Mission:
         speed = float(np.linalg.norm(measured[1]))
         if offset <= JOIN_OFFSET_M and speed <= JOIN_SPEED_MPS:
             return []
+        hold = rest_to_rest_trajectory(measured[0], measured[0], t_s, 0.0)
         if speed > JOIN_SPEED_MPS:
             hold = plan_stop(self.params, t_s, measured, self.limits()).trajectory
-        else:
-            hold = rest_to_rest_trajectory(measured[0], measured[0], t_s, 0.0)
+        if hold.goal_xyz[2] < JOIN_MIN_HEIGHT_M:  # falling, or down already: back up there
+            up = np.array([measured[0][0], measured[0][1], self.start_xyz[2]])
+            hold = rest_to_rest_trajectory(up, up, t_s, 0.0)
         self.segments = [Segment(t_s, hold)]
         self.start_xyz = hold.goal_xyz
         if float(np.linalg.norm(self.goal_xyz - self.start_xyz)) <= JOIN_OFFSET_M:

@@ -17,6 +17,7 @@ from typing import Any
 import numpy as np
 
 from companion.core import CompanionCore, StepOutput
+from companion.events import Event, EventKind
 from companion.link.codec import (
     PLANT_COMPONENT,
     SYSTEM,
@@ -38,6 +39,7 @@ PLANT_LINK_ID = 1  # MAVLink 2 signing link id of the companion's plant link
 RESEND_S = 0.05
 MAX_RESENDS = 200  # 10 s without an answer: the plant is gone
 HANDSHAKE_S = 15.0
+RESTART_BACK_MS = 1000  # a state this much older than the last one: the plant started over
 HEARTBEAT_S = 1.0
 GCS_POLL_STEPS = 10
 
@@ -83,6 +85,7 @@ class Session:
         self.frames = {"plant_rx": 0, "plant_tx": 0}
         self.last_summary: dict[str, Any] | None = None
         self._latency_ns: list[int] = []  # state in hand -> command sent, per period
+        self.plant_restarts = 0
 
     # ---- the loop ----------------------------------------------------------------------
 
@@ -124,7 +127,10 @@ class Session:
                 self.recorder.end_step()
             self._latency_ns.append(time.perf_counter_ns() - t_in)
             step += 1
+            t_before = t_ms
             t_ms, x = self._await_state(t_ms + self._step_ms if self.lockstep else None, command)
+            if t_ms < t_before:
+                self._plant_restarted(t_before, t_ms)
         self.last_summary = self._summary(t_ms, wall0)
         return self.last_summary
 
@@ -150,6 +156,7 @@ class Session:
                 "bad_signature_frames": self.counters.bad_signature
                 + (self.gcs.bad_signature if self.gcs is not None else 0),
                 "interrupted": self.stop_requested,
+                "plant_restarts": self.plant_restarts,
                 "recorder_dropped": self.recorder.dropped if self.recorder else 0,
                 **_latency_fields(self._latency_ns),
             }
@@ -224,6 +231,10 @@ class Session:
             if self.lockstep:
                 self.counters.resends += 1
                 self._send_plant(command.pack(self.codec))
+            elif time.monotonic() - self._last_heartbeat >= HEARTBEAT_S:
+                # Real time: keep saying we are here (a restarted plant learns its peers so).
+                self._last_heartbeat = time.monotonic()
+                self._send_plant(self._heartbeat())
         raise LinkError(f"the plant stopped answering ({MAX_RESENDS * RESEND_S:.0f} s)")
 
     def _receive(self, timeout_s: float, expected_ms: int | None) -> tuple[int, np.ndarray] | None:
@@ -238,7 +249,11 @@ class Session:
                     got = self._handle(m)
                     if got is not None and (newest is None or got[0] > newest[0]):
                         newest = got
-            if newest is not None and (expected_ms is None or newest[0] == expected_ms):
+            if newest is not None and (
+                expected_ms is None
+                or newest[0] == expected_ms
+                or newest[0] < self._t_ms - RESTART_BACK_MS  # the plant started over
+            ):
                 return newest
             if time.monotonic() >= deadline:
                 return None
@@ -294,6 +309,18 @@ class Session:
                 self.log_ns(),
                 m.time_boot_ms * 1_000_000,
             )
+
+    def _plant_restarted(self, t_before_ms: int, t_ms: int) -> None:
+        """The plant's time went back: it was restarted. Nothing of the old flight (the
+        estimator's state, the integrators, the compensation) carries over the jump; a
+        fresh core picks the vehicle up where the new plant has it."""
+        self.plant_restarts += 1
+        self.core = CompanionCore(self.core.scenario)
+        text = (
+            f"plant restarted: time went back from {t_before_ms / 1000:.3f} s "
+            f"to {t_ms / 1000:.3f} s"
+        )
+        self.core.report(Event(t_ms / 1000.0, EventKind.PLANT_RESTARTED, text))
 
     def _send_plant(self, frame: bytes) -> None:
         self.plant.send(frame)

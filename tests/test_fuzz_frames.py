@@ -39,7 +39,7 @@ The rules, as the code has them:
   recorded only.
 - ground station: BAD_DATA with "signature" ``bad_signature``, other BAD_DATA/UNKNOWN
   ``bad_frames``; SET_POSITION_TARGET_LOCAL_NED a goal (tuple or refusal) if addressed to
-  (0|1, 0|191), else ``not_for_us``; any other kind not a command.
+  (0|1, 0|1|191), else ``not_for_us``; any other kind not a command.
 """
 
 from __future__ import annotations
@@ -692,7 +692,11 @@ def gcs_outcome(m: Any) -> str:
         return "bad_frames"
     if kind != "SET_POSITION_TARGET_LOCAL_NED":
         return "not a command"
-    ours = m.target_system in (0, PLANT_SYS) and m.target_component in (0, COMPANION_COMP)
+    ours = m.target_system in (0, PLANT_SYS) and m.target_component in (
+        0,
+        PLANT_COMP,
+        COMPANION_COMP,
+    )
     return "goal" if ours else "not_for_us"
 
 

@@ -15,6 +15,7 @@ import numpy as np
 from companion.frames import xyz_to_ned
 from companion.link.codec import (
     COMPONENT,
+    PLANT_COMPONENT,
     SYSTEM,
     enable_signing,
     mavlink,
@@ -40,6 +41,9 @@ ACC_IGNORED = (
 )
 
 
+# Whom a goal may be addressed to: anyone, the vehicle's autopilot (what MAVProxy and
+# QGroundControl target: the companion flies the vehicle for it), or the companion itself.
+FOR_US = (0, PLANT_COMPONENT, COMPONENT)
 # What the port takes from signed frames only when signing is on (SPEC 4): what commands.
 COMMANDS = frozenset(
     (
@@ -59,7 +63,7 @@ class GroundStation:
             enable_signing(self.codec, signing_key, link_id, lambda msg_id: msg_id not in COMMANDS)
         self.bad_frames = 0  # truncated or undecodable datagrams from the ground station
         self.bad_signature = 0  # signing on: commands unsigned, badly signed or replayed
-        self.not_for_us = 0  # goals addressed to another system or component
+        self.not_for_us = 0  # goals addressed to another vehicle or component
 
     def forward(self, msg: Any) -> None:
         if msg.get_type() in FORWARDED:
@@ -119,7 +123,7 @@ class GroundStation:
                 elif kind == "BAD_DATA" or kind.startswith("UNKNOWN_"):
                     self.bad_frames += 1
                 elif kind == "SET_POSITION_TARGET_LOCAL_NED":
-                    if m.target_system in (0, SYSTEM) and m.target_component in (0, COMPONENT):
+                    if m.target_system in (0, SYSTEM) and m.target_component in FOR_US:
                         out.append(_goal(m))
                     else:
                         self.not_for_us += 1  # another vehicle's or the autopilot's goal
