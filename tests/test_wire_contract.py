@@ -9,6 +9,7 @@ integration tests that imports both) checks that each pair of copies says the sa
 from __future__ import annotations
 
 import dataclasses
+import hashlib
 import os
 from pathlib import Path
 
@@ -83,3 +84,33 @@ def test_model_defaults_to_vehicle_field_by_field(tmp_path: Path) -> None:
     plant, comp = sscenario.load(path), cscenario.load(path)
     assert dataclasses.asdict(plant.vehicle) == dataclasses.asdict(comp.model)
     assert comp.model.mass_kg == 1.55 and comp.model.motor_bandwidth_radps == 12.0
+
+
+@pytest.mark.parametrize("content", [bytes(range(32)), b"correct horse battery staple\n"])
+def test_both_sides_read_a_signing_key_file_alike(tmp_path: Path, content: bytes) -> None:
+    """A 32-byte file is the key itself; anything else a passphrase, SHA-256 as MAVProxy."""
+    path = tmp_path / "key"
+    path.write_bytes(content)
+    key = ccodec.load_signing_key(str(path))
+    assert key == smav.load_signing_key(str(path))
+    expected = content if len(content) == 32 else hashlib.sha256(content.strip()).digest()
+    assert key == expected and len(key) == 32
+
+
+def test_each_side_accepts_what_the_other_signs_and_refuses_a_replay() -> None:
+    key = hashlib.sha256(b"k").digest()
+    comp, plant = ccodec.new_codec(), smav.new_codec()
+    ccodec.enable_signing(comp, key, 1, lambda msg_id: False)
+    smav.enable_signing(plant, key, 0, lambda msg_id: False)
+    command = comp.servo_output_raw_encode(0, 0, *([1500] * 8)).pack(comp)
+    state = plant.attitude_encode(5, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0).pack(plant)
+    (got,), _ = smav.parse_datagram(plant, command)
+    assert got.get_type() == "SERVO_OUTPUT_RAW"
+    (got,), _ = ccodec.parse_datagram(comp, state)
+    assert got.get_type() == "ATTITUDE"
+    for codec, frame, parse in (
+        (plant, command, smav.parse_datagram),
+        (comp, state, ccodec.parse_datagram),
+    ):
+        (again,), _ = parse(codec, frame)
+        assert again.get_type() == "BAD_DATA" and "signature" in again.reason  # a replay
