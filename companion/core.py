@@ -16,6 +16,7 @@ from companion.decision import Situation, decide
 from companion.errors import InfeasibleError
 from companion.events import Event, EventKind
 from companion.fdd.diagnosis import Diagnoser, Diagnosis, Phase
+from companion.fdd.evidence import LINK_MIN_SHARE, LinkQuality
 from companion.fdd.ukf import Estimate, FaultEstimator
 from companion.mission import Mission
 from companion.model import ModelParams
@@ -78,6 +79,8 @@ class CompanionCore:
         self.estimator = FaultEstimator(scenario.model, scenario.ukf)
         self.diagnoser = Diagnoser(scenario.diagnosis)
         self.crash = CrashDetector(scenario.crash)
+        self.link_quality = LinkQuality(scenario.model.control_period_s)
+        self.link_too_poor = False  # no new detection while it is (fdd/evidence.py)
         self.gamma_hat: tuple[float, float, float, float] | None = None
         self.replanned = False
         self._applied: Diagnosis | None = None  # the diagnosis the compensation follows
@@ -96,9 +99,10 @@ class CompanionCore:
         events, self._pending_events = self._pending_events, []
         if first:  # a companion restarted in flight picks the vehicle up where it is
             events.extend(self.mission.join(t_s, measured_flat_state(p, x)))
-        est = self.estimator.step(x)
+        est = self.estimator.step(x, None if first else dt)
         if est.reset is not None:
             events.append(Event(t_s, EventKind.ESTIMATOR_RESET, f"FDD reset: {est.reset}"))
+        events.extend(self._link_events(t_s))
         events.extend(self._diagnosis_events(t_s, x, est))
         derivs, started = self.mission.reference(t_s)
         events.extend(started)
@@ -142,7 +146,8 @@ class CompanionCore:
         """Run the decision rule on the estimate; an event when its phase changes."""
         if x[IZ] < GROUND_CONTACT_M:  # (36) has no ground: the estimates mean nothing there
             self._untrusted_until_s = t_s + UNTRUSTED_AFTER_GROUND_S
-        phase = self.diagnoser.update(t_s, est.w_hat, t_s >= self._untrusted_until_s)
+        trusted = t_s >= self._untrusted_until_s and not self.link_too_poor
+        phase = self.diagnoser.update(t_s, est.w_hat, trusted)
         first = not self.diagnoser.history
         if phase is Phase.DETECTED:
             motors = ", ".join(str(m) for m in self.diagnoser.motors)
@@ -157,6 +162,19 @@ class CompanionCore:
             )
             return [Event(t_s, EventKind.FAULT_DIAGNOSED, f"fault diagnosed: {text or 'none'}")]
         return []
+
+    def _link_events(self, t_s: float) -> list[Event]:
+        """Whether the samples still come often enough to be evidence (fdd/evidence.py)."""
+        share = self.link_quality.sample(t_s)
+        poor = share < LINK_MIN_SHARE
+        if poor == self.link_too_poor:
+            return []
+        self.link_too_poor = poor
+        if poor:
+            text = f"link too poor to diagnose: {share:.0%} of samples in the last second"
+        else:
+            text = f"link good enough to diagnose again: {share:.0%} of samples"
+        return [Event(t_s, EventKind.LINK_QUALITY, text)]
 
     def _due_diagnosis(self, t_s: float) -> Diagnosis | None:
         """A diagnosis the compensation does not follow yet, once ``ftc_delay_s`` has passed."""

@@ -19,6 +19,7 @@ class EventKind(enum.Enum):
     REPLAN = "replan"  # (28) fails (or the move had not started): a new reference
     ESTIMATOR_RESET = "estimator_reset"
     CRASH = "crash"  # the crash rule fired: motors cut for the rest of the flight
+    LINK_QUALITY = "link_quality"  # too poor to diagnose, or good enough again
     PLANT_RESTARTED = "plant_restarted"  # its time went back: a fresh core from there
 
 

@@ -36,6 +36,7 @@ from companion.log.writer import Recorder
 from companion.pwm import pwm_norm_to_us
 
 PLANT_LINK_ID = 1  # MAVLink 2 signing link id of the companion's plant link
+LATENCY_BINS_US = 100_000  # step latencies are kept to 100 ms, 1 us resolution
 RESEND_S = 0.05
 MAX_RESENDS = 200  # 10 s without an answer: the plant is gone
 HANDSHAKE_S = 15.0
@@ -84,7 +85,8 @@ class Session:
         self._step_ms = round(sc.model.control_period_s * 1000)  # one lockstep answer each
         self.frames = {"plant_rx": 0, "plant_tx": 0}
         self.last_summary: dict[str, Any] | None = None
-        self._latency_ns: list[int] = []  # state in hand -> command sent, per period
+        # state in hand -> command sent, per period: a histogram, so that memory stays flat
+        self._latency_us = np.zeros(LATENCY_BINS_US, dtype=np.int64)
         self.plant_restarts = 0
 
     # ---- the loop ----------------------------------------------------------------------
@@ -125,11 +127,11 @@ class Session:
             self._send_plant(command.pack(self.codec))
             if self.recorder is not None:
                 self.recorder.end_step()
-            self._latency_ns.append(time.perf_counter_ns() - t_in)
+            self._latency_us[min((time.perf_counter_ns() - t_in) // 1000, LATENCY_BINS_US - 1)] += 1
             step += 1
             t_before = t_ms
             t_ms, x = self._await_state(t_ms + self._step_ms if self.lockstep else None, command)
-            if t_ms < t_before:
+            if t_ms < t_before - RESTART_BACK_MS:
                 self._plant_restarted(t_before, t_ms)
         self.last_summary = self._summary(t_ms, wall0)
         return self.last_summary
@@ -158,7 +160,7 @@ class Session:
                 "interrupted": self.stop_requested,
                 "plant_restarts": self.plant_restarts,
                 "recorder_dropped": self.recorder.dropped if self.recorder else 0,
-                **_latency_fields(self._latency_ns),
+                **_latency_fields(self._latency_us),
             }
         )
         return summary
@@ -212,7 +214,7 @@ class Session:
         deadline = time.monotonic() + HANDSHAKE_S
         while time.monotonic() < deadline:
             self._send_plant(self._heartbeat())
-            got = self._receive(0.25, None)
+            got = self._receive(0.25, None, any_state=True)
             if got is not None:
                 return got
             if self.stop_requested:
@@ -237,8 +239,11 @@ class Session:
                 self._send_plant(self._heartbeat())
         raise LinkError(f"the plant stopped answering ({MAX_RESENDS * RESEND_S:.0f} s)")
 
-    def _receive(self, timeout_s: float, expected_ms: int | None) -> tuple[int, np.ndarray] | None:
-        """Process plant traffic until the expected state (any new one if None) or timeout."""
+    def _receive(
+        self, timeout_s: float, expected_ms: int | None, any_state: bool = False
+    ) -> tuple[int, np.ndarray] | None:
+        """Process plant traffic until the expected state (if None: any newer than the one
+        in hand; with ``any_state``: any at all), a restarted plant's, or the timeout."""
         deadline = time.monotonic() + timeout_s
         newest: tuple[int, np.ndarray] | None = None
         while True:
@@ -250,11 +255,13 @@ class Session:
                     if got is not None and (newest is None or got[0] > newest[0]):
                         newest = got
             if newest is not None and (
-                expected_ms is None
+                any_state
+                or (expected_ms is None and newest[0] > self._t_ms)  # real time: a new state
                 or newest[0] == expected_ms
                 or newest[0] < self._t_ms - RESTART_BACK_MS  # the plant started over
             ):
                 return newest
+            newest = None  # late or repeated: the state in hand is newer (lockstep: resend)
             if time.monotonic() >= deadline:
                 return None
 
@@ -316,6 +323,7 @@ class Session:
         fresh core picks the vehicle up where the new plant has it."""
         self.plant_restarts += 1
         self.core = CompanionCore(self.core.scenario)
+        self.assembler = StateAssembler()  # no half of the old plant's state pairs with the new
         text = (
             f"plant restarted: time went back from {t_before_ms / 1000:.3f} s "
             f"to {t_ms / 1000:.3f} s"
@@ -358,12 +366,14 @@ def _publish_ns(m: Any, default: int) -> int:
     return default
 
 
-def _latency_fields(samples_ns: list[int]) -> dict[str, float | None]:
-    """Median and p99 of the companion's own time per period (no waiting included)."""
-    if not samples_ns:
+def _latency_fields(histogram_us: np.ndarray) -> dict[str, float | None]:
+    """Median and p99 of the companion's own time per period (no waiting included), from a
+    histogram of 1 us bins (the last bin holds everything slower)."""
+    n = int(histogram_us.sum())
+    if n == 0:
         return {"step_latency_median_us": None, "step_latency_p99_us": None}
-    a = np.sort(np.asarray(samples_ns)) / 1000.0
+    cumulative = np.cumsum(histogram_us)
     return {
-        "step_latency_median_us": float(np.median(a)),
-        "step_latency_p99_us": float(a[min(len(a) - 1, int(0.99 * len(a)))]),
+        "step_latency_median_us": float(np.searchsorted(cumulative, (n + 1) / 2)),
+        "step_latency_p99_us": float(np.searchsorted(cumulative, min(n, int(0.99 * n) + 1))),
     }

@@ -294,7 +294,7 @@ class PlantEndpoint:
         c = self.counters
         return (
             f"crc={c.bad_crc} junk={c.garbage} id={c.unknown_id} "
-            f"foreign={c.foreign} clamp={c.pwm_clamped} val={c.bad_value}"
+            f"foreign={c.foreign} clamp={c.pwm_clamped} val={c.bad_value} sig={c.bad_signature}"
         )
 
     def _check_link(self, now_s: float) -> Outgoing:

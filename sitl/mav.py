@@ -14,6 +14,7 @@ os.environ["MAVLINK20"] = "1"  # must precede the pymavlink import (SPEC 4)
 from pymavlink.dialects.v20 import common as mavlink
 from pymavlink.dialects.v20.common import MAVLink as Codec
 from pymavlink.dialects.v20.common import MAVLink_message as Message
+from pymavlink.dialects.v20.common import MAVLinkSigning
 
 from sitl.errors import ConfigError
 
@@ -66,16 +67,32 @@ def load_signing_key(path: str) -> bytes:
     return hashlib.sha256(passphrase).digest()
 
 
+class WallClockSigning(MAVLinkSigning):
+    """pymavlink's signing state with a time stamp that never falls behind the wall clock.
+    pymavlink counts it up by one per frame from where it was set, so a link that sends
+    fewer than 100,000 frames a second drifts behind, and a peer that joins a minute later
+    takes the stream for an old one (``NEW_STREAM_SLACK``) and refuses all of it."""
+
+    @property
+    def timestamp(self) -> int:
+        wall = round((time.time() - SIGNING_EPOCH_S) * 100_000)
+        return max(self._timestamp, wall)
+
+    @timestamp.setter
+    def timestamp(self, value: int) -> None:
+        self._timestamp = value
+
+
 def enable_signing(
     codec: Codec, key: bytes, link_id: int, unsigned_ok: Callable[[int], bool]
 ) -> None:
     """Sign every frame ``codec`` packs and accept, of the frames it decodes, only those
     with a valid signature and a fresh time stamp, or unsigned ones ``unsigned_ok`` allows
     by message id. Rejected frames decode as BAD_DATA ("Invalid signature")."""
+    codec.signing = WallClockSigning()
     codec.signing.secret_key = key
     codec.signing.sign_outgoing = True
     codec.signing.link_id = link_id
-    codec.signing.timestamp = round((time.time() - SIGNING_EPOCH_S) * 100_000)
     codec.signing.allow_unsigned_callback = lambda mav, msg_id: unsigned_ok(msg_id)
     codec.check_signature = types.MethodType(_check_signature, codec)
 

@@ -114,7 +114,9 @@ class FaultEstimator:
         self.ukf = self._new_filter()
         self._prev_x: np.ndarray | None = None
         self._thrust_mean: np.ndarray | None = None
+        self._last_pwm: np.ndarray | None = None
         self.resets = 0
+        self.gaps = 0  # samples that did not follow the previous one by one period
 
     def _new_filter(self) -> UnscentedKalmanFilter:
         points = MerweScaledSigmaPoints(N_PARAMS, self.cfg.alpha, self.cfg.beta, self.cfg.kappa)
@@ -143,13 +145,27 @@ class FaultEstimator:
 
     def commanded(self, pwm_sent: np.ndarray) -> None:
         """The PWM actually sent this period (after compensation and saturation)."""
+        self._last_pwm = np.array(pwm_sent, copy=True)
         self._thrust_mean = self.lag.advance(pwm_sent, self.dt)
 
-    def step(self, x: np.ndarray) -> Estimate:
-        """Predict and update with the state measured now; the model ran from the last one."""
+    def step(self, x: np.ndarray, gap_s: float | None = None) -> Estimate:
+        """Predict and update with the state measured now; the model ran from the last one.
+
+        ``gap_s`` is the time since the previous sample. One that does not follow it by one
+        period (lost, late or repeated samples) is no evidence: the one-step model restarts
+        from it, the motor lag carried over the gap with the last command held, as the
+        plant holds it (:mod:`companion.fdd.evidence`).
+        """
         reset = None
         if not np.all(np.isfinite(x)):  # a corrupt sample: skip it, restart the one-step model
             self._prev_x = None
+            return self._estimate(None)
+        if gap_s is not None and abs(gap_s - self.dt) > 0.5 * self.dt:
+            if gap_s > self.dt and self._last_pwm is not None:
+                self.lag.advance(self._last_pwm, gap_s - self.dt)
+            self.gaps += 1
+            self._prev_x = np.array(x, copy=True)
+            self._thrust_mean = None  # the next update waits for a period's own prediction
             return self._estimate(None)
         if self._prev_x is not None and self._thrust_mean is not None:
             try:

@@ -126,7 +126,7 @@ class GroundStation:
                     if m.target_system in (0, SYSTEM) and m.target_component in FOR_US:
                         out.append(_goal(m))
                     else:
-                        self.not_for_us += 1  # another vehicle's or the autopilot's goal
+                        self.not_for_us += 1  # another vehicle's or component's goal
         return out
 
 

@@ -9,9 +9,9 @@ from typing import Any
 
 import numpy as np
 
+from companion import scenario as scenario_mod
 from companion.errors import ConfigError
 from companion.log.reader import messages, metadata
-from companion.model import ModelParams
 
 FIGURE_DPI = 90
 PANELS = ("Height", "Pitch", "Position north", "Motor PWM", "Loss of effectiveness")
@@ -82,7 +82,7 @@ def report(log: str | Path, out_dir: str | Path) -> dict[str, Any]:
         raise ConfigError(f"--out {out}: cannot create ({exc.strerror})") from None
     fig, axes = plt.subplots(len(PANELS), 1, figsize=(9, 13), sharex=True)
     _draw_state(axes[:3], s, _theta_bound_deg(scenario))
-    _draw_pwm(axes[3], s["ctrl"], ModelParams.from_table(scenario.get("model", {})).pwm_max_norm)
+    _draw_pwm(axes[3], s["ctrl"], scenario_mod.parse(scenario).model.pwm_max_norm)
     _draw_loss(axes[4], s["fdd"], s["truth"])
     _mark_events(axes, s)
     mode = meta.get("versions", {}).get("mode", "?")

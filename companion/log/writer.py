@@ -142,8 +142,9 @@ def _writer_main(
                 seq[k] = seq.get(k, 0) + 1
                 w.add_message(ids[k], log_ns, data, pub_ns, seq[k])
             # Flush on log time: the wall clock in real time, simulation time in
-            # lockstep (faster than the wall, and the same chunks in every run).
-            if last_flush_ns is None:
+            # lockstep (faster than the wall, and the same chunks in every run). Log time
+            # that goes back (a restarted plant in lockstep) starts the count again.
+            if last_flush_ns is None or log_ns < last_flush_ns:
                 last_flush_ns = log_ns
             elif log_ns - last_flush_ns >= FLUSH_PERIOD_NS:
                 w.flush()
@@ -212,8 +213,8 @@ def _read_exact(pipe: Any, n: int) -> bytes | None:
 
 
 def _leave_the_loops_cpu() -> None:
-    """Work beside the control loop, not between its turns: ``qball-ftc run`` pins the
-    plant and the companion to one CPU, and the forked writer inherits that pinning."""
+    """Work beside the control loop, not between its turns: when the plant and the companion
+    are pinned to one CPU (the benches do), the forked writer would inherit that pinning."""
     mine = os.sched_getaffinity(0)
     others = set(range(os.cpu_count() or 1)) - mine
     if len(mine) == 1 and others:

@@ -17,7 +17,7 @@ import pytest
 os.environ["MAVLINK20"] = "1"
 from pymavlink import mavutil
 
-from tests.integration.relay import Relay
+from tests.integration.relay import Impairment, Relay
 
 ROOT = Path(__file__).resolve().parents[2]
 STARTUP_TIMEOUT_S = 30.0
@@ -140,11 +140,12 @@ def fly_through_relay(
     name: str = "result",
     drop: Callable[[int], bool] = lambda k: False,
     relay: bool = True,
+    impairment: Impairment | None = None,
 ) -> tuple[Relay | None, dict[str, Any], SitlProcess]:
     """A flight with a :class:`Relay` (recording commands, maybe dropping answers) between
     the processes; returns the relay, the summary record and the stopped plant."""
     plant = sitl_factory("--scenario", str(scenario), *plant_args)
-    middle = Relay(plant.port, drop) if relay else None
+    middle = Relay(plant.port, drop, impairment) if relay else None
     result = tmp_path / f"{name}.json"
     port = middle.port if middle is not None else plant.port
     proc = companion(port, result, "--scenario", str(scenario), "--quiet", *companion_args)

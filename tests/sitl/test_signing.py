@@ -125,3 +125,13 @@ def test_signing_on_the_plant_side_of_the_codec_too() -> None:
     enable_signing(plant_codec, KEY, 0, lambda msg_id: False)
     (m,) = plant_codec.parse_buffer(servo(companion(), 0, 1500))
     assert m.get_type() == "SERVO_OUTPUT_RAW" and plant_codec.signing.goodsig_count == 1
+
+
+def test_a_peer_that_joins_late_accepts_the_stream() -> None:
+    """The stamps follow the wall clock, not only the frame count: a ground station that
+    starts listening long after the plant still takes its frames as a new, current stream."""
+    ep = plant()
+    ep.codec.signing._timestamp -= 100 * 60 * 100_000  # as if set 100 minutes ago
+    late = companion()
+    (m,) = decoded(late, [(ep._answer(), ADDR)])[:1]
+    assert m.get_type() != "BAD_DATA"
