@@ -16,7 +16,7 @@ from companion.decision import Situation, decide
 from companion.errors import InfeasibleError
 from companion.events import Event, EventKind
 from companion.fdd.diagnosis import Diagnoser, Diagnosis, Phase
-from companion.fdd.evidence import LINK_MIN_SHARE, LinkQuality
+from companion.fdd.evidence import LINK_GOOD_SHARE, LINK_MIN_SHARE, LinkQuality
 from companion.fdd.ukf import Estimate, FaultEstimator
 from companion.mission import Mission
 from companion.model import ModelParams
@@ -166,7 +166,7 @@ class CompanionCore:
     def _link_events(self, t_s: float) -> list[Event]:
         """Whether the samples still come often enough to be evidence (fdd/evidence.py)."""
         share = self.link_quality.sample(t_s)
-        poor = share < LINK_MIN_SHARE
+        poor = share < (LINK_GOOD_SHARE if self.link_too_poor else LINK_MIN_SHARE)
         if poor == self.link_too_poor:
             return []
         self.link_too_poor = poor

@@ -7,8 +7,8 @@ across a gap would read as a weak motor. Two rules, both on the measured time st
 * a sample that does not follow the previous one by one period is not an update (the
   estimator restarts its one-step model from it: :meth:`FaultEstimator.step`);
 * while fewer than ``min_share`` of the last ``window_s`` of periods brought a sample, the
-  decision rule starts no new detection (the link is too poor to diagnose), and the
-  companion says so when that changes.
+  decision rule starts no new detection (the link is too poor to diagnose) until more
+  than ``good_share`` do again, and the companion says so when that changes.
 """
 
 from __future__ import annotations
@@ -16,7 +16,8 @@ from __future__ import annotations
 from collections import deque
 
 LINK_WINDOW_S = 1.0
-LINK_MIN_SHARE = 0.7  # of the periods in the window that brought a sample
+LINK_MIN_SHARE = 0.6  # of the periods in the window that brought a sample
+LINK_GOOD_SHARE = 0.7  # and back above this to diagnose again (no chatter at the edge)
 
 
 class LinkQuality:
