@@ -35,7 +35,10 @@ SCENARIO = ROOT / "scenarios" / "saturating.toml"
 
 def rss_kib(pid: int) -> int:
     """Resident set size of a process (VmRSS), KiB."""
-    for line in Path(f"/proc/{pid}/status").read_text().splitlines():
+    path = Path(f"/proc/{pid}/status")
+    if not path.exists():
+        return 0  # gone (the writer may end before the companion does)
+    for line in path.read_text().splitlines():
         if line.startswith("VmRSS:"):
             return int(line.split()[1])
     return 0
@@ -114,7 +117,9 @@ def main() -> int:
     writer = children(comp.pid)
     first = end = memory(plant.pid, comp.pid, writer)
     while comp.poll() is None:
-        end = memory(plant.pid, comp.pid, writer)
+        now = memory(plant.pid, comp.pid, writer)
+        if all(now.values()):  # the last sample with every process still there
+            end = now
         time.sleep(1.0)
     wall = time.monotonic() - wall0
     time.sleep(1.0)
