@@ -28,7 +28,6 @@ AT_REST = 1e-6  # |derivative| below which the reference counts as at rest
 JOIN_OFFSET_M = 0.1  # a first state farther than this from the start: joined in flight
 JOIN_SPEED_MPS = 0.1  # or faster than this
 JOIN_MIN_HEIGHT_M = 0.1  # a hold lower than this is taken at the start's height instead
-MAX_GOAL_DISTANCE_M = 100.0
 Gamma = tuple[float, float, float, float]
 
 
@@ -160,7 +159,7 @@ class Mission:
 
     def new_goal(self, t_s: float, goal_ned_m: tuple[float, float, float]) -> Event:
         """Plan to a goal from the ground station, or refuse it with the reason."""
-        reason = _goal_problem(goal_ned_m)
+        reason = _goal_problem(goal_ned_m, self.spec.fence_ned_m)
         if reason is None:
             goal = np.array(ned_to_xyz(*goal_ned_m))
             try:
@@ -182,11 +181,14 @@ class Mission:
         return Event(t_s, EventKind.GOAL_REFUSED, f"goal refused: {reason}")
 
 
-def _goal_problem(goal_ned_m: tuple[float, float, float]) -> str | None:
+def _goal_problem(
+    goal_ned_m: tuple[float, float, float], fence_ned_m: tuple[tuple[float, float], ...]
+) -> str | None:
     if not all(math.isfinite(v) for v in goal_ned_m):
         return "non-finite position"
     if goal_ned_m[2] > 0.0:
         return f"down {goal_ned_m[2]:.2f} m is below the ground"
-    if max(abs(v) for v in goal_ned_m) > MAX_GOAL_DISTANCE_M:
-        return f"farther than {MAX_GOAL_DISTANCE_M:.0f} m from the origin"
+    for name, v, (lo, hi) in zip(("north", "east", "down"), goal_ned_m, fence_ned_m, strict=True):
+        if not lo <= v <= hi:
+            return f"{name} {v:.2f} m is outside the fence [{lo:g}, {hi:g}]"
     return None

@@ -47,6 +47,8 @@ class MissionSpec:
     theta_max_deg: float = 15.0
     phi_max_deg: float = 15.0
     rho: float = 1.0
+    # The geofence for goals from a ground station: (min, max) per NED axis, metres.
+    fence_ned_m: tuple[tuple[float, float], ...] = ((-100.0, 100.0), (-100.0, 100.0), (-100.0, 0.0))
 
 
 @dataclass(frozen=True)
@@ -233,7 +235,31 @@ def _mission(t: dict[str, Any]) -> MissionSpec:
             raise ConfigError(f"[mission] {key} must be in (0, 90), got {v}")
     if not 0.0 < rho <= 1.0:
         raise ConfigError(f"[mission] rho must be in (0, 1], got {rho}")
-    return MissionSpec(start, goal, start_at, theta, phi, rho)
+    fence = _fence(t.get("fence_ned_m", [list(axis) for axis in d.fence_ned_m]))
+    return MissionSpec(start, goal, start_at, theta, phi, rho, fence)
+
+
+def _fence(v: Any) -> tuple[tuple[float, float], ...]:
+    """``[mission] fence_ned_m``: three [min, max] pairs of finite numbers, min < max."""
+    ok = isinstance(v, list) and len(v) == 3
+    pairs = []
+    for axis in v if ok else []:
+        if not (
+            isinstance(axis, list)
+            and len(axis) == 2
+            and all(isinstance(x, int | float) and not isinstance(x, bool) for x in axis)
+            and all(math.isfinite(x) for x in axis)
+            and axis[0] < axis[1]
+        ):
+            ok = False
+            break
+        pairs.append((float(axis[0]), float(axis[1])))
+    if not ok:
+        raise ConfigError(
+            "[mission] fence_ned_m must be three [min, max] pairs (north, east, down), "
+            f"min < max, got {v!r}"
+        )
+    return tuple(pairs)
 
 
 def _choice(cls: Any, table: dict[str, Any], key: str, default: str) -> Any:
