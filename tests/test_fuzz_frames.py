@@ -501,6 +501,12 @@ class MemoryLink:
         out, self.inbox = self.inbox, []
         return out
 
+    def recv_from(self, timeout_s: float) -> list[tuple[bytes, tuple[str, int]]]:
+        return [(data, ADDR) for data in self.recv(timeout_s)]
+
+    def admit(self, addr: tuple[str, int]) -> None:
+        pass
+
     def close(self) -> None:
         pass
 

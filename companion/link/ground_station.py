@@ -23,7 +23,7 @@ from companion.link.codec import (
     parse_datagram,
     u32,
 )
-from companion.link.udp import Link
+from companion.link.udp import PeerLink
 from companion.state import IVX, IVY, IVZ, IX, IY, IZ
 
 FORWARDED = ("HEARTBEAT", "ATTITUDE", "LOCAL_POSITION_NED", "STATUSTEXT")
@@ -56,9 +56,10 @@ COMMANDS = frozenset(
 
 
 class GroundStation:
-    def __init__(self, link: Link, signing_key: bytes | None = None, link_id: int = 2) -> None:
+    def __init__(self, link: PeerLink, signing_key: bytes | None = None, link_id: int = 2) -> None:
         self.link = link
         self.codec = new_codec()
+        self.signing = signing_key is not None
         if signing_key is not None:  # a ground station's heartbeat may come unsigned
             enable_signing(self.codec, signing_key, link_id, lambda msg_id: msg_id not in COMMANDS)
         self.bad_frames = 0  # truncated or undecodable datagrams from the ground station
@@ -113,20 +114,27 @@ class GroundStation:
     def goals(self) -> list[tuple[float, float, float] | str]:
         """Goal requests received since the last call: NED positions, or why one is unusable."""
         out: list[tuple[float, float, float] | str] = []
-        for data in self.link.recv(0.0):
+        for data, source in self.link.recv_from(0.0):
             messages, truncated = parse_datagram(self.codec, data)
             self.bad_frames += truncated > 0
+            accepted = False
             for m in messages:
                 kind = m.get_type()
                 if kind == "BAD_DATA" and "signature" in getattr(m, "reason", ""):
                     self.bad_signature += 1
-                elif kind == "BAD_DATA" or kind.startswith("UNKNOWN_"):
+                    continue
+                if kind == "BAD_DATA" or kind.startswith("UNKNOWN_"):
                     self.bad_frames += 1
-                elif kind == "SET_POSITION_TARGET_LOCAL_NED":
+                    continue
+                # A peer is one that sent a frame the port takes (signed, when signing is on).
+                accepted = accepted or not self.signing or bool(getattr(m, "_signed", False))
+                if kind == "SET_POSITION_TARGET_LOCAL_NED":
                     if m.target_system in (0, SYSTEM) and m.target_component in FOR_US:
                         out.append(_goal(m))
                     else:
                         self.not_for_us += 1  # another vehicle's or component's goal
+            if accepted:
+                self.link.admit(source)
         return out
 
 

@@ -20,12 +20,24 @@ MAX_DATAGRAM = 65535
 PEER_LIMIT = 8
 
 
+Address = tuple[str, int]
+
+
 class Link(Protocol):
     def send(self, data: bytes) -> None: ...
 
     def recv(self, timeout_s: float) -> list[bytes]: ...
 
     def close(self) -> None: ...
+
+
+class PeerLink(Link, Protocol):
+    """A link that tells where each datagram came from, and sends only to the sources it
+    was told to admit (the ground-station port: peers that sent a frame it accepted)."""
+
+    def recv_from(self, timeout_s: float) -> list[tuple[bytes, Address]]: ...
+
+    def admit(self, addr: Address) -> None: ...
 
 
 def is_loopback(host: str) -> bool:
@@ -93,6 +105,12 @@ class UdpClientLink(_Udp):
     def recv(self, timeout_s: float) -> list[bytes]:
         return [d for d, a in self._drain(timeout_s) if a == self.peer]
 
+    def recv_from(self, timeout_s: float) -> list[tuple[bytes, Address]]:
+        return [(d, a) for d, a in self._drain(timeout_s) if a == self.peer]
+
+    def admit(self, addr: Address) -> None:
+        """The peer is fixed."""
+
 
 class UdpServerLink(_Udp):
     """Bound socket; sends to every peer heard from (at most :data:`PEER_LIMIT`)."""
@@ -116,11 +134,20 @@ class UdpServerLink(_Udp):
             self._sendto(data, addr)
 
     def recv(self, timeout_s: float) -> list[bytes]:
+        """Every datagram; each source becomes a peer."""
         out = []
         for data, addr in self._drain(timeout_s):
-            self.peers[addr] = None
-            self.peers.move_to_end(addr)
-            while len(self.peers) > PEER_LIMIT:
-                self.peers.popitem(last=False)
+            self.admit(addr)
             out.append(data)
         return out
+
+    def recv_from(self, timeout_s: float) -> list[tuple[bytes, Address]]:
+        """Every datagram with its source; a source becomes a peer only once admitted."""
+        return self._drain(timeout_s)
+
+    def admit(self, addr: Address) -> None:
+        """Send to ``addr`` from now on (the least recently heard of ``PEER_LIMIT`` goes)."""
+        self.peers[addr] = None
+        self.peers.move_to_end(addr)
+        while len(self.peers) > PEER_LIMIT:
+            self.peers.popitem(last=False)

@@ -10,7 +10,7 @@ import numpy as np
 
 from companion.core import StepOutput
 from companion.events import Event
-from companion.link.udp import Link
+from companion.link.udp import Address, PeerLink
 from companion.log.channels import step_values
 from companion.log.writer import Recorder
 
@@ -47,7 +47,7 @@ def decision_record(
 class RecordingLink:
     """A link whose traffic both ways goes to the recorder (the ground-station port)."""
 
-    def __init__(self, link: Link, rec: Recorder, clock_ns: Any) -> None:
+    def __init__(self, link: PeerLink, rec: Recorder, clock_ns: Any) -> None:
         self.link = link
         self.rec = rec
         self.clock_ns = clock_ns
@@ -58,10 +58,16 @@ class RecordingLink:
         self.rec.raw("gcs_tx", data, now, now)
 
     def recv(self, timeout_s: float) -> list[bytes]:
-        got = self.link.recv(timeout_s)
-        for data in got:
+        return [data for data, _ in self.recv_from(timeout_s)]
+
+    def recv_from(self, timeout_s: float) -> list[tuple[bytes, Address]]:
+        got = self.link.recv_from(timeout_s)
+        for data, _ in got:
             self.rec.raw("gcs_rx", data, self.clock_ns(), time.time_ns())
         return got
+
+    def admit(self, addr: Address) -> None:
+        self.link.admit(addr)
 
     def close(self) -> None:
         self.link.close()

@@ -78,14 +78,15 @@ def test_the_ground_station_port_takes_signed_goals_only(sitl_factory: Any, tmp_
     gcs_port = int(proc.stdout.readline().rsplit(":", 1)[1])
     mask = 0b0000_1111_1111_1000  # position only
     stranger = Client(gcs_port, system=255, component=190)
-    stranger.mav.heartbeat_send(6, 8, 0, 0, 4)  # unsigned heartbeats are fine
-    assert stranger.recv("HEARTBEAT", 10.0) is not None
+    stranger.mav.heartbeat_send(6, 8, 0, 0, 4)  # taken, but makes no peer: no telemetry
+    assert stranger.recv("HEARTBEAT", 3.0) is None
     stranger.mav.set_position_target_local_ned_send(
         0, 1, 1, 1, mask, 0.8, -0.6, -0.9, 0, 0, 0, 0, 0, 0, 0, 0
     )
     friend = Client(gcs_port, system=255, component=191)
     friend.conn.setup_signing(KEY, sign_outgoing=True)
     friend.mav.heartbeat_send(6, 8, 0, 0, 4)
+    assert friend.recv("HEARTBEAT", 10.0) is not None  # a signed peer gets the telemetry
     friend.mav.set_position_target_local_ned_send(
         0, 1, 1, 1, mask, 0.3, 0.0, -0.5, 0, 0, 0, 0, 0, 0, 0, 0
     )
