@@ -184,6 +184,9 @@ def test_inject_failure_px4_semantics() -> None:
     assert inject(mavlink.FAILURE_TYPE_SLOW, 1)[0].result == mavlink.MAV_RESULT_UNSUPPORTED
     assert inject(mavlink.FAILURE_TYPE_OFF, 1, unit=0)[0].result == mavlink.MAV_RESULT_UNSUPPORTED
     assert inject(mavlink.FAILURE_TYPE_OFF, 9)[0].result == mavlink.MAV_RESULT_DENIED
+    before = ep.plant.true_loss()
+    nan = inject(mavlink.FAILURE_TYPE_OFF, float("nan"))  # type: ignore[arg-type]
+    assert nan[0].result == mavlink.MAV_RESULT_DENIED and ep.plant.true_loss() == before
 
 
 def test_scheduled_fault_reaches_the_plant_and_truth() -> None:
