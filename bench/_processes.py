@@ -21,6 +21,19 @@ def pin(pid: int) -> None:
             os.sched_setaffinity(pid, {cpus[-1]})
 
 
+def start_plant(*args: str) -> tuple[subprocess.Popen[str], int]:
+    """``qball-sitl`` on a free loopback port with ``args``; the process and its port."""
+    plant = subprocess.Popen(
+        [sys.executable, "-m", "sitl", "--listen", "udpin:127.0.0.1:0", *args],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        env=dict(os.environ, OPENBLAS_NUM_THREADS="1"),
+    )
+    assert plant.stdout is not None
+    return plant, int(plant.stdout.readline().split("udpin:127.0.0.1:")[1].split()[0])
+
+
 def flight(
     scenario: Path, mode: str, result: Path, pinned: bool = True, *extra: str
 ) -> dict[str, Any]:

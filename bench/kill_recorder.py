@@ -23,6 +23,8 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
+from _processes import start_plant  # noqa: E402
+
 from companion.log.reader import recover  # noqa: E402
 
 SCENARIO = ROOT / "scenarios" / "saturating.toml"
@@ -30,18 +32,7 @@ SCENARIO = ROOT / "scenarios" / "saturating.toml"
 
 def one(kill_after_s: float, tmp: Path) -> float:
     env = dict(os.environ, OPENBLAS_NUM_THREADS="1")
-    plant = subprocess.Popen(
-        [
-            *(sys.executable, "-m", "sitl", "--listen", "udpin:127.0.0.1:0", "--realtime"),
-            *("--scenario", str(SCENARIO)),
-        ],
-        stdout=subprocess.PIPE,
-        stderr=subprocess.DEVNULL,
-        text=True,
-        env=env,
-    )
-    assert plant.stdout is not None
-    port = plant.stdout.readline().split("udpin:127.0.0.1:")[1].split()[0]
+    plant, port = start_plant("--realtime", "--scenario", str(SCENARIO))
     log = tmp / f"kill{kill_after_s:.2f}.mcap"
     comp = subprocess.Popen(
         [
@@ -62,7 +53,7 @@ def one(kill_after_s: float, tmp: Path) -> float:
     os.killpg(comp.pid, signal.SIGKILL)
     comp.wait()
     plant.terminate()
-    plant.wait()
+    plant.communicate()
     info = recover(log, tmp / "fixed.mcap")
     return (killed_ns - info.last_log_ns) / 1e9
 

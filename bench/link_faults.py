@@ -23,6 +23,8 @@ from typing import Any
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
+from _processes import start_plant  # noqa: E402
+
 from tests.integration.relay import Impairment, Relay  # noqa: E402
 
 SCENARIO = ROOT / "scenarios" / "paper-fig8.toml"
@@ -31,19 +33,9 @@ FAULT_AT_S = 6.0
 
 def flight(imp: Impairment, faults: bool, result: Path) -> tuple[dict[str, Any], str]:
     env = dict(os.environ, OPENBLAS_NUM_THREADS="1")
-    plant = subprocess.Popen(
-        [
-            *(sys.executable, "-m", "sitl", "--listen", "udpin:127.0.0.1:0", "--realtime"),
-            *("--scenario", str(SCENARIO)),
-            *([] if faults else ["--no-faults"]),
-        ],
-        stdout=subprocess.PIPE,
-        stderr=subprocess.DEVNULL,
-        text=True,
-        env=env,
+    plant, port = start_plant(
+        "--realtime", "--scenario", str(SCENARIO), *([] if faults else ["--no-faults"])
     )
-    assert plant.stdout is not None
-    port = int(plant.stdout.readline().split("udpin:127.0.0.1:")[1].split()[0])
     relay = Relay(port, impairment=imp)
     comp = subprocess.run(
         [
@@ -58,7 +50,7 @@ def flight(imp: Impairment, faults: bool, result: Path) -> tuple[dict[str, Any],
     )
     relay.close()
     plant.terminate()
-    plant.wait()
+    plant.communicate()
     return json.loads(result.read_text()), comp.stdout
 
 
