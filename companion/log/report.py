@@ -20,6 +20,7 @@ MARKS = {
     "fault_diagnosed": ("diagnosed", "tab:red"),
     "replan": ("re-plan", "tab:purple"),
     "plan": ("plan", "tab:gray"),
+    "crash": ("crash: motors cut", "k"),
 }
 
 
@@ -88,7 +89,7 @@ def report(log: str | Path, out_dir: str | Path) -> dict[str, Any]:
     mode = meta.get("versions", {}).get("mode", "?")
     fig.suptitle(
         f"{scenario.get('name', log.stem)} - {mode}   (red dashed: fault; orange: "
-        "detected; red dotted: diagnosed; purple: re-plan)",
+        "detected; red dotted: diagnosed; purple: re-plan; black: crash, motors cut)",
         fontsize=10,
     )
     fig.tight_layout()
