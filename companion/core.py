@@ -22,9 +22,11 @@ from companion.mission import Mission
 from companion.model import ModelParams
 from companion.planning.quadrotor import feedforward_wrench, mixer, reference_state
 from companion.pwm import quantize
+from companion.requests import GoTo, Land, Request, SetParam, StartRoute, Terminate, UploadRoute
 from companion.safety import CrashDetector
 from companion.scenario import CompanionScenario, Mode
 from companion.state import IDPH, IDTH, IPH, ITH, IZ, POSITION, VELOCITY
+from companion.tunables import BY_NAME
 
 COMPENSATING = (Mode.FTC, Mode.FTC_REPLAN)
 
@@ -67,6 +69,7 @@ FORECAST_DT_S = 0.01  # grid of the feedback forecast at t_r
 FORECAST_SETTLE_S = 2.0  # the forecast runs on this long after the reference comes to rest
 FORECAST_MAX_S = 20.0
 MAX_INTEGRATION_STEP_S = 0.05  # a gap in the telemetry never winds the integrators up further
+LANDED_M = 0.05  # a landing's reference at rest and the vehicle this low: motors stop
 
 
 class CompanionCore:
@@ -89,6 +92,7 @@ class CompanionCore:
         self._pending_events: list[Event] = []
         self._last_pwm = np.full(4, scenario.model.hover_pwm_norm)
         self._untrusted_until_s = -math.inf  # no new detection before (ground contact)
+        self.cut: str | None = None  # why the motors are stopped on request (landed, ...)
 
     def step(self, t_s: float, x: np.ndarray) -> StepOutput:
         """One control period from the measured state ``x`` (12, paper frame) at ``t_s``."""
@@ -104,6 +108,7 @@ class CompanionCore:
             events.append(Event(t_s, EventKind.ESTIMATOR_RESET, f"FDD reset: {est.reset}"))
         events.extend(self._link_events(t_s))
         events.extend(self._diagnosis_events(t_s, x, est))
+        events.extend(self.mission.advance(t_s, x[POSITION]))
         derivs, started = self.mission.reference(t_s)
         events.extend(started)
         x_ref = reference_state(p, derivs)
@@ -118,16 +123,19 @@ class CompanionCore:
         pwm_cmd = terms.pwm_nom
         if self.gamma_hat is not None:
             pwm_cmd = terms.pwm_nom / np.asarray(self.gamma_hat)  # (33)-(34): u_i = u_nom,i / γ̂_i
-        crash = self.crash.update(t_s, x, x_ref)
+        if self.mission.landing and self.cut is None and self._landed(t_s, x):
+            self.cut = "landed"
+            events.append(Event(t_s, EventKind.LANDED, "landed: motors stopped"))
+        crash = self.crash.update(t_s, x, x_ref) if self.cut is None else None
         if crash is not None:
             events.append(Event(t_s, EventKind.CRASH, f"crash: motors cut ({crash})"))
-        if self.crash.reason is not None:  # lost control: never spin up a vehicle on its back
-            pwm_cmd = np.zeros(4)
+        if self.motors_stopped:
+            pwm_cmd = np.zeros(4)  # lost control (never spin up a vehicle on its back), or asked
         pwm, clipped = saturate(pwm_cmd, p.pwm_max_norm)
         pwm = quantize(pwm, p.pwm_max_norm)
         self.estimator.commanded(pwm)
         self._last_pwm = pwm
-        hold = bool(clipped.any()) or self.crash.reason is not None  # anti-windup, or cut
+        hold = bool(clipped.any()) or self.motors_stopped  # anti-windup, or stopped
         self.controller.integrate(x, x_ref, hold, min(max(dt, 0.0), MAX_INTEGRATION_STEP_S))
         return StepOutput(
             t_s,
@@ -141,6 +149,13 @@ class CompanionCore:
             self.gamma_hat,
             tuple(events),
         )
+
+    @property
+    def motors_stopped(self) -> bool:
+        return self.crash.reason is not None or self.cut is not None
+
+    def _landed(self, t_s: float, x: np.ndarray) -> bool:
+        return bool(self.mission.rest_at_s() <= t_s and x[IZ] < LANDED_M)
 
     def _diagnosis_events(self, t_s: float, x: np.ndarray, est: Estimate) -> list[Event]:
         """Run the decision rule on the estimate; an event when its phase changes."""
@@ -279,9 +294,60 @@ class CompanionCore:
 
     def set_goal(self, t_s: float, goal_ned_m: tuple[float, float, float]) -> Event:
         """A goal from the ground station; the event also comes out of the next step."""
-        event = self.mission.new_goal(t_s, goal_ned_m)
+        return self.request(t_s, GoTo(goal_ned_m))
+
+    def request(self, t_s: float, req: Request) -> Event:
+        """A ground station's request (companion/requests.py), carried out or refused; the
+        event also comes out of the next step."""
+        event = self._carry_out(t_s, req)
         self.report(event)
         return event
+
+    def _carry_out(self, t_s: float, req: Request) -> Event:
+        if isinstance(req, Terminate):
+            if self.motors_stopped:
+                return Event(t_s, EventKind.REQUEST_REFUSED, "terminate: motors already stopped")
+            self.cut = "terminated"
+            return Event(t_s, EventKind.COMMAND, "flight terminated: motors cut")
+        if isinstance(req, SetParam):
+            return self._set_param(t_s, req)
+        if isinstance(req, UploadRoute):
+            return self.mission.set_route(t_s, req.waypoints)
+        if self.motors_stopped:
+            why = self.cut or "crashed"
+            return Event(t_s, EventKind.REQUEST_REFUSED, f"refused: motors stopped ({why})")
+        if isinstance(req, GoTo):
+            return self.mission.new_goal(t_s, req.goal_ned_m)
+        if isinstance(req, Land):
+            return self.mission.land(t_s)
+        assert isinstance(req, StartRoute)
+        return self.mission.start_route(t_s, req.first)
+
+    def _set_param(self, t_s: float, req: SetParam) -> Event:
+        """A tunable, set at a safe point: the reference at rest and no fault being
+        identified; otherwise refused with the reason (set it again while holding)."""
+        tunable = BY_NAME.get(req.name)
+        if tunable is None:
+            return Event(t_s, EventKind.REQUEST_REFUSED, f"param {req.name}: no such parameter")
+        reason = tunable.check(req.value)
+        if reason is None and not self.mission.rest_at_s() <= t_s:
+            reason = f"{req.name} not set in flight: the reference is moving; set it in hover"
+        if reason is None and self.diagnoser.phase is Phase.DETECTED:
+            reason = f"{req.name} not set: a fault is being identified"
+        if reason is not None:
+            return Event(t_s, EventKind.REQUEST_REFUSED, f"param refused: {reason}")
+        old = tunable.get(self.scenario)
+        self._apply_scenario(tunable.put(self.scenario, req.value))
+        return Event(
+            t_s, EventKind.PARAM, f"param {req.name} {old:g} -> {tunable.get(self.scenario):g}"
+        )
+
+    def _apply_scenario(self, scenario: CompanionScenario) -> None:
+        """The tunables in force from now on (the estimator, the LQR and the mode stay)."""
+        self.scenario = scenario
+        self.diagnoser.cfg = scenario.diagnosis
+        self.mission.spec = scenario.mission
+        self.mission.pwm_reserve = scenario.replan.pwm_reserve
 
     def report(self, event: Event) -> None:
         """An event from outside the period (a goal, the link): it comes out of the next step."""

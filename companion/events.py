@@ -21,6 +21,12 @@ class EventKind(enum.Enum):
     CRASH = "crash"  # the crash rule fired: motors cut for the rest of the flight
     LINK_QUALITY = "link_quality"  # too poor to diagnose, or good enough again
     PLANT_RESTARTED = "plant_restarted"  # its time went back: a fresh core from there
+    PARAM = "param"  # a tunable set from the ground station
+    COMMAND = "command"  # a ground station's command carried out (land, terminate)
+    REQUEST_REFUSED = "request_refused"  # a ground station's request refused, with why
+    MISSION = "mission"  # a mission stored, or complete
+    WAYPOINT_REACHED = "waypoint_reached"  # a mission item reached (``seq``)
+    LANDED = "landed"  # down after a landing: motors stopped
 
 
 @dataclass(frozen=True)
@@ -29,3 +35,4 @@ class Event:
     kind: EventKind
     text: str  # one line a person can read; the STATUSTEXT is its first 50 characters
     certificate: Certificate | None = None
+    seq: int | None = None  # the mission item it is about, if any

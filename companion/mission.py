@@ -3,7 +3,10 @@
 The reference is a list of segments, each active from its start time: the hover, the
 planned move, and whatever the decision module or the ground station put after them.
 A new goal is planned from the current reference, at rest (rest to rest) or moving
-(the moving-state planner).
+(the moving-state planner). A route (the scenario's ``waypoints_ned_m`` after the goal,
+or a mission from a ground station) is flown as successive minimum-time moves, each
+planned when the last one is reached, under the bounds in force then: after a fault,
+under (30).
 """
 
 from __future__ import annotations
@@ -22,12 +25,14 @@ from companion.planning.planner import Plan, plan_from_state, plan_rest_to_rest
 from companion.planning.quadrotor import Limits, reserve_share
 from companion.planning.stop import plan_stop
 from companion.planning.trajectory import Trajectory, rest_to_rest_trajectory
+from companion.requests import Waypoint
 from companion.scenario import MissionSpec
 
 AT_REST = 1e-6  # |derivative| below which the reference counts as at rest
 JOIN_OFFSET_M = 0.1  # a first state farther than this from the start: joined in flight
 JOIN_SPEED_MPS = 0.1  # or faster than this
 JOIN_MIN_HEIGHT_M = 0.1  # a hold lower than this is taken at the start's height instead
+DEFAULT_RADIUS_M = 0.1  # a waypoint is reached this close (a mission item's radius 0)
 Gamma = tuple[float, float, float, float]
 
 
@@ -45,6 +50,15 @@ class Mission:
         self.plan: Plan | None = None  # the first plan of the mission (t_f_s)
         self.pending = True  # the move has not started yet
         self.gamma: Gamma = (1.0, 1.0, 1.0, 1.0)  # bounds the pending plan is planned under
+        # The route: the stored mission, the items still to fly, the one being flown.
+        self.route: tuple[Waypoint, ...] = tuple(
+            Waypoint(k, ned) for k, ned in enumerate(spec.waypoints_ned_m)
+        )
+        self.queue: list[Waypoint] = list(self.route)  # the scenario's: after the goal
+        self.leg: Waypoint | None = None  # None: the scenario's goal, or a goal from a GCS
+        self.current_seq = 0  # the mission item flown or next (MISSION_CURRENT)
+        self._reached_at_s: float | None = None
+        self.landing = False
 
     def limits(self, gamma: Gamma | None = None) -> Limits:
         """The plan bounds under ``gamma`` (default: the Γ̂ in force); a plan under a
@@ -136,6 +150,93 @@ class Mission:
         """Where the vehicle is meant to be at rest next: the start before the move."""
         return self.start_xyz if self.pending else self.goal_xyz
 
+    def advance(self, t_s: float, position_xyz: np.ndarray) -> list[Event]:
+        """The route: when the leg in flight is reached (its reference at rest, the vehicle
+        within its radius), say so, hold its ``hold_s``, then plan the next item."""
+        if self.pending or (self.leg is None and not self.queue):
+            return []
+        events: list[Event] = []
+        if self._reached_at_s is None:
+            radius = self.leg.radius_m if self.leg is not None else DEFAULT_RADIUS_M
+            near = float(np.linalg.norm(position_xyz - self.goal_xyz)) <= radius
+            if not (self._at_rest(t_s) and near):
+                return []
+            self._reached_at_s = t_s
+            if self.leg is not None:
+                text = f"mission item {self.leg.seq} reached"
+                events.append(Event(t_s, EventKind.WAYPOINT_REACHED, text, seq=self.leg.seq))
+        hold = self.leg.hold_s if self.leg is not None else 0.0
+        if t_s < self._reached_at_s + hold:
+            return events
+        self._reached_at_s = None
+        self.leg = None
+        if not self.queue:
+            return [*events, Event(t_s, EventKind.MISSION, "mission complete")]
+        return [*events, self._fly(t_s, self.queue.pop(0))]
+
+    def start_route(self, t_s: float, first: int) -> Event:
+        """Fly the stored route from item ``first`` now, from the reference in force."""
+        if not 0 <= first < len(self.route):
+            return Event(
+                t_s, EventKind.REQUEST_REFUSED,
+                f"mission start refused: no item {first} (the mission has {len(self.route)})",
+            )  # fmt: skip
+        self.queue = list(self.route[first + 1 :])
+        self.pending = False
+        self._reached_at_s = None
+        return self._fly(t_s, self.route[first])
+
+    def set_route(self, t_s: float, waypoints: tuple[Waypoint, ...]) -> Event:
+        """Store a mission (flown on :meth:`start_route`); one flying is stopped after its
+        leg. Refused whole, with the item, if an item is outside the fence."""
+        for w in waypoints:
+            reason = _goal_problem(w.goal_ned_m, self.spec.fence_ned_m)
+            if reason is not None:
+                return Event(
+                    t_s, EventKind.REQUEST_REFUSED, f"mission refused: item {w.seq}: {reason}"
+                )
+        self.route = waypoints
+        self.queue = []
+        return Event(t_s, EventKind.MISSION, f"mission stored: {len(waypoints)} items")
+
+    def _fly(self, t_s: float, w: Waypoint) -> Event:
+        goal = np.array(ned_to_xyz(*w.goal_ned_m))
+        self.current_seq = w.seq
+        try:
+            plan = self._plan_from_reference(t_s, goal)
+        except InfeasibleError as exc:
+            self.queue = []
+            return Event(t_s, EventKind.REQUEST_REFUSED, f"mission item {w.seq} refused: {exc}")
+        self.leg = w
+        self.goal_xyz = goal
+        self.plan = self.plan or plan
+        return self.adopt(plan, t_s, f"mission item {w.seq}")
+
+    def land(self, t_s: float) -> Event:
+        """Plan down to the ground below the reference in force; the route is dropped."""
+        here = self.reference_at(t_s)[0]
+        ground = np.array([here[0], here[1], 0.0])
+        try:
+            plan = self._plan_from_reference(t_s, ground)
+        except InfeasibleError as exc:
+            return Event(t_s, EventKind.REQUEST_REFUSED, f"land refused: {exc}")
+        self._drop_route()
+        self.landing = True
+        self.goal_xyz = ground
+        self.adopt(plan, t_s, "land")
+        n, e, _ = xyz_to_ned(*ground)
+        return Event(
+            t_s, EventKind.COMMAND,
+            f"landing at ({n:.2f}, {e:.2f}) NED: t_f {plan.certificate.t_f_s:.2f}s",
+            plan.certificate,
+        )  # fmt: skip
+
+    def _drop_route(self) -> None:
+        self.pending = False
+        self.queue = []
+        self.leg = None
+        self._reached_at_s = None
+
     def _at_rest(self, t_s: float) -> bool:
         return bool(np.max(np.abs(self.reference_at(t_s)[1:])) < AT_REST)
 
@@ -167,7 +268,8 @@ class Mission:
             except InfeasibleError as exc:
                 reason = str(exc)
             else:
-                self.pending = False
+                self._drop_route()  # a goal from the ground station replaces the route
+                self.landing = False
                 self.goal_xyz = goal
                 self.plan = self.plan or plan
                 self.adopt(plan, t_s, "goal")

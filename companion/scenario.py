@@ -49,6 +49,11 @@ class MissionSpec:
     rho: float = 1.0
     # The geofence for goals from a ground station: (min, max) per NED axis, metres.
     fence_ned_m: tuple[tuple[float, float], ...] = ((-100.0, 100.0), (-100.0, 100.0), (-100.0, 0.0))
+    # Flown one after another once the goal is reached (a mission, SPEC 4).
+    waypoints_ned_m: tuple[tuple[float, float, float], ...] = ()
+    # Where the local NED origin (on the ground) is on Earth: latitude, longitude (deg),
+    # altitude AMSL (m). Default: Concordia University, Montreal, the paper's lab.
+    origin_lla: tuple[float, float, float] = (45.4953, -73.5779, 40.0)
 
 
 @dataclass(frozen=True)
@@ -236,7 +241,27 @@ def _mission(t: dict[str, Any]) -> MissionSpec:
     if not 0.0 < rho <= 1.0:
         raise ConfigError(f"[mission] rho must be in (0, 1], got {rho}")
     fence = _fence(t.get("fence_ned_m", [list(axis) for axis in d.fence_ned_m]))
-    return MissionSpec(start, goal, start_at, theta, phi, rho, fence)
+    waypoints = t.get("waypoints_ned_m", [])
+    if not isinstance(waypoints, list):
+        raise ConfigError(
+            f"[mission] waypoints_ned_m must be a list of [n, e, d], got {waypoints!r}"
+        )
+    route = tuple(_vec3(w, f"waypoints_ned_m[{k}]") for k, w in enumerate(waypoints))
+    origin = t.get("origin_lla", list(d.origin_lla))
+    if not (
+        isinstance(origin, list)
+        and len(origin) == 3
+        and all(isinstance(v, int | float) and not isinstance(v, bool) for v in origin)
+        and all(math.isfinite(v) for v in origin)
+        and -89.0 <= origin[0] <= 89.0
+        and -180.0 <= origin[1] <= 180.0
+    ):
+        raise ConfigError(
+            "[mission] origin_lla must be [latitude deg (-89..89), longitude deg (-180..180), "
+            f"altitude m], got {origin!r}"
+        )
+    lla = (float(origin[0]), float(origin[1]), float(origin[2]))
+    return MissionSpec(start, goal, start_at, theta, phi, rho, fence, route, lla)
 
 
 def _fence(v: Any) -> tuple[tuple[float, float], ...]:

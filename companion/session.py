@@ -30,7 +30,7 @@ from companion.link.codec import (
 from companion.link.ground_station import GroundStation
 from companion.link.telemetry import StateAssembler
 from companion.link.udp import Link
-from companion.log.record import record_goal_request, record_step
+from companion.log.record import record_request, record_step
 from companion.log.scoring import Metrics
 from companion.log.writer import Recorder
 from companion.pwm import pwm_norm_to_us
@@ -63,7 +63,6 @@ class Session:
     plant: Link
     gcs: GroundStation | None = None
     lockstep: bool = True
-    gcs_period_ms: int = 20  # reference and forwarded state at 50 Hz of simulation time
     on_step: Callable[[StepOutput, np.ndarray], None] | None = None
     on_event_text: Callable[[str], None] | None = None
     recorder: Recorder | None = None
@@ -106,9 +105,9 @@ class Session:
             self.metrics.add(out, x, self.core.mission.goal_xyz)
             for e in out.events:
                 self._event(e.text)
-            if self.gcs is not None and t_ms % self.gcs_period_ms == 0:
-                self.gcs.reference(t_ms, out.x_ref)
-                self.gcs.estimates(t_ms, out.estimate.w_hat)
+            if self.gcs is not None:
+                self.gcs.update(t_ms, self.core, x, out)
+                self.gcs.events(out.events)
             if self.on_step is not None:
                 self.on_step(out, x)
             command = self.codec.servo_output_raw_encode(
@@ -198,15 +197,16 @@ class Session:
             if self.gcs is not None:
                 self.gcs.heartbeat()
         if self.gcs is not None and step % GCS_POLL_STEPS == 0:
-            for goal in self.gcs.goals():
-                if isinstance(goal, str):
-                    self._event(f"goal refused: {goal}")
-                else:
-                    event = self.core.set_goal(t_s, goal)
-                    if self.recorder is not None:
-                        record_goal_request(
-                            self.recorder, self.log_ns(), self._t_ms * 1_000_000, event, goal
-                        )
+            for pending in self.gcs.poll():
+                if isinstance(pending, str):
+                    self._event(f"refused: {pending}")
+                    continue
+                event = self.core.request(t_s, pending.request)
+                if self.recorder is not None:
+                    record_request(
+                        self.recorder, self.log_ns(), self._t_ms * 1_000_000, event, pending.request
+                    )
+                pending.reply(event)
 
     # ---- plant link ----------------------------------------------------------------------
 
@@ -286,20 +286,9 @@ class Session:
         if kind == "NAMED_VALUE_FLOAT":
             self._truth(m)
             return None
-        rejected = self.assembler.rejected
-        got = self.assembler.offer(m)
-        if self.gcs is not None and self.assembler.rejected == rejected and self._shown(kind, m):
-            self.gcs.forward(m)  # the plant's own frames, as the operator's tools expect
-        return got
-
-    def _shown(self, kind: str, m: Any) -> bool:
-        """What the ground station gets of the plant's traffic: heartbeats, messages, and
-        the state at ``gcs_period_ms``."""
-        if kind in ("HEARTBEAT", "STATUSTEXT"):
-            return True
-        return (
-            kind in ("ATTITUDE", "LOCAL_POSITION_NED") and m.time_boot_ms % self.gcs_period_ms == 0
-        )
+        if self.gcs is not None and kind == "STATUSTEXT":
+            self.gcs.forward(m)  # the plant's own messages (link loss, injected failures)
+        return self.assembler.offer(m)
 
     def _truth(self, m: Any) -> None:
         """The plant's ground truth (``W_TRUEn``): for scoring and the log, never the control."""

@@ -581,15 +581,20 @@ def companion_outcome(m: Any) -> str:
         return "truth" if _truth_motor(m) is not None else "recorded only"
     if kind in ("ATTITUDE", "LOCAL_POSITION_NED"):
         return "state half" if all(map(math.isfinite, _state_fields(m))) else "rejected"
-    if kind in ("HEARTBEAT", "STATUSTEXT"):
+    if kind == "STATUSTEXT":
         return "forwarded"
     return "recorded only"
 
 
 def forwarded_to_gcs(m: Any, outcome: str) -> bool:
-    """The plant's own frames the ground station gets: heartbeats, messages, and the
-    accepted state halves at the 20 ms ground-station period."""
-    return outcome == "forwarded" or (outcome == "state half" and m.time_boot_ms % 20 == 0)
+    """The plant's own frames the ground station gets as the vehicle's: its messages (the
+    state goes out at the port's stream rates, from the state assembled, not as received)."""
+    return outcome == "forwarded"
+
+
+def as_forwarded(m: Any) -> tuple[int, bytes]:
+    """What of a STATUSTEXT the port passes on: severity and text (ASCII)."""
+    return (m.severity, m.text.encode("ascii", "replace")[:50])
 
 
 @functools.cache
@@ -615,7 +620,7 @@ class CompanionHarness:
         s, assembler = self.session, self.session.assembler
         assert isinstance(assembler, WatchedAssembler)
         outcomes: Counter[str] = Counter()
-        forwarded: list[bytes] = []
+        forwarded: list[tuple[int, bytes]] = []
         recorded: list[bytes] = []
         truth: list[tuple[int | None, float, float]] = []
         n_messages, n_truncated = 0, 0
@@ -628,7 +633,7 @@ class CompanionHarness:
                 outcomes[outcome] += 1
                 recorded.append(bytes(m.get_msgbuf()))
                 if forwarded_to_gcs(m, outcome):
-                    forwarded.append(bytes(m.get_msgbuf()))
+                    forwarded.append(as_forwarded(m))
                 if outcome == "state half":
                     self.valid_halves[m.get_type()].add(m.time_boot_ms)
                 if outcome == "truth":
@@ -659,7 +664,8 @@ class CompanionHarness:
         assert assembler.rejected - rej0 == outcomes["rejected"], ("rejected", outcomes)
         assert summary["bad_frames"] == s.counters.bad_frames + assembler.rejected, summary
         assert summary["foreign_frames"] == s.counters.foreign, summary
-        assert self.gcs_link.sent[gcs0:] == forwarded, "forwarded to the ground station"
+        sent = [m for data in self.gcs_link.sent[gcs0:] for m in decode(data)[0]]
+        assert [as_forwarded(m) for m in sent] == forwarded, "forwarded to the ground station"
         assert self.recorder.raw_frames[rec0:] == [*recorded, *sentinel], "recorded raw"
         records = [
             (r["motor"], r["w"], r["t_s"])
@@ -696,20 +702,20 @@ def gcs_outcome(m: Any) -> str:
         return "bad_signature"
     if _bad(kind):
         return "bad_frames"
-    if kind != "SET_POSITION_TARGET_LOCAL_NED":
-        return "not a command"
-    ours = m.target_system in (0, PLANT_SYS) and m.target_component in (
-        0,
-        PLANT_COMP,
-        COMPANION_COMP,
-    )
-    return "goal" if ours else "not_for_us"
+    if hasattr(m, "target_system") and not (
+        m.target_system in (0, PLANT_SYS)
+        and getattr(m, "target_component", 0) in (0, PLANT_COMP, COMPANION_COMP)
+    ):
+        return "not_for_us"  # any request addressed elsewhere
+    return "goal" if kind == "SET_POSITION_TARGET_LOCAL_NED" else "not a command"
 
 
 def expected_goal(m: Any) -> tuple[float, float, float] | None:
-    """The goal a SET_POSITION_TARGET_LOCAL_NED must give, or None for a refusal."""
+    """The goal a SET_POSITION_TARGET_LOCAL_NED must give, or None for a refusal. The port
+    has seen no state yet, so the vehicle is at the origin with heading 0 and the offset
+    frames (7, 9) give the same goal as the absolute ones (1, 8)."""
     xyz = (m.x, m.y, m.z)
-    if m.coordinate_frame != 1 or m.type_mask & POSITION_IGNORE_BITS:
+    if m.type_mask & POSITION_IGNORE_BITS or m.coordinate_frame not in (1, 7, 8, 9):
         return None
     return xyz if all(map(math.isfinite, xyz)) else None
 
@@ -744,7 +750,9 @@ class GcsHarness:
 
         for k, v0 in c0.items():
             assert getattr(self.gcs, k) - v0 == outcomes[k], (k, outcomes)
-        assert self.link.sent == [], "goals() sends nothing"
+        for data in self.link.sent:  # answers (acknowledgements, parameters): well formed
+            replies, tail = decode(data)
+            assert tail == 0 and all(not _bad(r.get_type()) for r in replies), replies
         assert len(goals) == len(want) == outcomes["goal"], (goals, want)
         for got, expect in zip(goals, want, strict=True):
             if expect is None:

@@ -13,6 +13,7 @@ from companion.events import Event
 from companion.link.udp import Address, PeerLink
 from companion.log.channels import step_values
 from companion.log.writer import Recorder
+from companion.requests import GoTo, Request, to_record
 
 
 def record_step(rec: Recorder, log_ns: int, pub_ns: int, out: StepOutput, x: np.ndarray) -> None:
@@ -22,13 +23,16 @@ def record_step(rec: Recorder, log_ns: int, pub_ns: int, out: StepOutput, x: np.
         rec.json("decision", decision_record(e, e.kind.value), log_ns, pub_ns)
 
 
-def record_goal_request(
-    rec: Recorder, log_ns: int, pub_ns: int, event: Event, goal_ned_m: tuple[float, float, float]
-) -> None:
-    """A goal from the ground station, as it arrived; the plan's certificate is recorded
-    with ``event`` itself, which the next step's decisions carry."""
-    request = replace(event, certificate=None)
-    rec.json("decision", decision_record(request, "goal_request", goal_ned_m), log_ns, pub_ns)
+def record_request(rec: Recorder, log_ns: int, pub_ns: int, event: Event, request: Request) -> None:
+    """A ground station's request, as it arrived: a goal as ``goal_request`` (with
+    ``goal_ned_m``), anything else as ``gcs_request`` (with ``request``); the answer's
+    certificate is recorded with ``event`` itself, which the next step's decisions carry."""
+    answer = replace(event, certificate=None)
+    if isinstance(request, GoTo):
+        record = decision_record(answer, "goal_request", request.goal_ned_m)
+    else:
+        record = {**decision_record(answer, "gcs_request"), "request": to_record(request)}
+    rec.json("decision", record, log_ns, pub_ns)
 
 
 def decision_record(
@@ -41,6 +45,7 @@ def decision_record(
         "text": e.text,
         "certificate": asdict(e.certificate) if e.certificate else None,
         "goal_ned_m": list(goal_ned_m) if goal_ned_m is not None else None,
+        "seq": e.seq,
     }
 
 

@@ -23,6 +23,7 @@ from companion.link.telemetry import StateAssembler
 from companion.link.udp import open_link
 from companion.log.reader import messages, metadata
 from companion.pwm import pwm_norm_to_us
+from companion.requests import GoTo, Request, from_record
 
 MOTORS = ("servo1_raw", "servo2_raw", "servo3_raw", "servo4_raw")
 
@@ -78,7 +79,7 @@ def rerun(
     assembler = StateAssembler()
     recorded_cmds: dict[int, tuple[int, ...]] = {}
     recorded_events: dict[float, list[str]] = {}
-    goals: dict[float, list[tuple[float, float, float]]] = {}
+    requests: dict[float, list[Request]] = {}
     plant_frames = []
     for m in messages(
         log, ("/mavlink/plant_to_companion", "/mavlink/companion_to_plant", "/companion/decision")
@@ -86,7 +87,9 @@ def rerun(
         if m.topic == "/companion/decision":
             d = m.json()
             if d["kind"] == "goal_request":
-                goals.setdefault(d["t_s"], []).append(tuple(d["goal_ned_m"]))
+                requests.setdefault(d["t_s"], []).append(GoTo(tuple(d["goal_ned_m"])))
+            elif d["kind"] == "gcs_request":
+                requests.setdefault(d["t_s"], []).append(from_record(d["request"]))
             else:
                 recorded_events.setdefault(d["t_s"], []).append(d["text"])
         elif m.topic == "/mavlink/companion_to_plant":
@@ -114,8 +117,8 @@ def rerun(
             events += len(texts)
             if texts != recorded_events.get(t_s, []) and len(diffs) < max_differences:
                 diffs.append(Difference(step, t_s, "events", recorded_events.get(t_s, []), texts))
-            for goal in goals.get(t_s, []):
-                core.set_goal(t_s, goal)
+            for request in requests.get(t_s, []):
+                core.request(t_s, request)
             step += 1
     missing = len(recorded_cmds) - step
     if missing > 0 and len(diffs) < max_differences:
