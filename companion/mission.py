@@ -21,6 +21,7 @@ from companion.errors import InfeasibleError
 from companion.events import Event, EventKind
 from companion.frames import ned_to_xyz, xyz_to_ned
 from companion.model import ModelParams
+from companion.planning.certificate import certify
 from companion.planning.planner import Plan, plan_from_state, plan_rest_to_rest
 from companion.planning.quadrotor import Limits, reserve_share
 from companion.planning.stop import plan_stop
@@ -32,6 +33,7 @@ AT_REST = 1e-6  # |derivative| below which the reference counts as at rest
 JOIN_OFFSET_M = 0.1  # a first state farther than this from the start: joined in flight
 JOIN_SPEED_MPS = 0.1  # or faster than this
 JOIN_MIN_HEIGHT_M = 0.1  # a hold lower than this is taken at the start's height instead
+LAND_SPEED_MPS = 0.2  # average descent speed of a landing
 DEFAULT_RADIUS_M = 0.1  # a waypoint is reached this close (a mission item's radius 0)
 Gamma = tuple[float, float, float, float]
 
@@ -213,13 +215,22 @@ class Mission:
         return self.adopt(plan, t_s, f"mission item {w.seq}")
 
     def land(self, t_s: float) -> Event:
-        """Plan down to the ground below the reference in force; the route is dropped."""
+        """Plan down to the ground below the reference in force; the route is dropped. From
+        rest, the descent is the rest-to-rest shape (48) stretched to ``LAND_SPEED_MPS`` on
+        average: a minimum-time descent would bring the motors to their lower bound, and
+        with no thrust there is no attitude control to hold the position."""
         here = self.reference_at(t_s)[0]
         ground = np.array([here[0], here[1], 0.0])
         try:
             plan = self._plan_from_reference(t_s, ground)
         except InfeasibleError as exc:
             return Event(t_s, EventKind.REQUEST_REFUSED, f"land refused: {exc}")
+        slow_s = float(here[2]) / LAND_SPEED_MPS
+        if self._at_rest(t_s) and slow_s > plan.certificate.t_f_s:
+            traj = rest_to_rest_trajectory(here, ground, t_s, slow_s)
+            plan = Plan(
+                traj, certify(self.params, self.limits(), traj, "closed-form", "landing speed")
+            )
         self._drop_route()
         self.landing = True
         self.goal_xyz = ground

@@ -91,6 +91,7 @@ CAPABILITIES = (
     | M.MAV_PROTOCOL_CAPABILITY_MAVLINK2
 )
 REFUSED = (EventKind.GOAL_REFUSED, EventKind.REQUEST_REFUSED)
+ONCE = (M.MAVLINK_MSG_ID_AUTOPILOT_VERSION,)  # on request only
 
 
 @dataclass(frozen=True)
@@ -440,30 +441,31 @@ class GroundStation:
             return [Pending(GoTo(goal), ok)]
         if cmd == M.MAV_CMD_MISSION_START:
             return [Pending(StartRoute(max(0, int(m.param1))), ok)]
-        result = self._command_here(cmd, m)
+        result, then = self._command_here(cmd, m)
         ack(result)
+        for msg_id in then:  # the acknowledgement first, then what was asked for
+            self._send_once(msg_id)
         return []
 
-    def _command_here(self, cmd: int, m: Any) -> int:
-        """The commands the port answers without the core: their MAV_RESULT."""
+    def _command_here(self, cmd: int, m: Any) -> tuple[int, tuple[int, ...]]:
+        """The commands the port answers without the core: their MAV_RESULT, and the
+        messages to send after the COMMAND_ACK."""
         if cmd == M.MAV_CMD_SET_MESSAGE_INTERVAL:
             ok = self.streams.set_interval(int(m.param1), m.param2)
-            return M.MAV_RESULT_ACCEPTED if ok else M.MAV_RESULT_DENIED
-        if cmd == M.MAV_CMD_REQUEST_MESSAGE:
-            return M.MAV_RESULT_ACCEPTED if self._send_once(int(m.param1)) else M.MAV_RESULT_DENIED
-        if cmd == M.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES:
-            self._send_once(M.MAVLINK_MSG_ID_AUTOPILOT_VERSION)
-            return M.MAV_RESULT_ACCEPTED
-        if cmd == M.MAV_CMD_REQUEST_PROTOCOL_VERSION:
-            self._send_once(M.MAVLINK_MSG_ID_PROTOCOL_VERSION)
-            return M.MAV_RESULT_ACCEPTED
-        if cmd == M.MAV_CMD_GET_HOME_POSITION:
-            self._send_once(M.MAVLINK_MSG_ID_HOME_POSITION)
-            return M.MAV_RESULT_ACCEPTED
-        return M.MAV_RESULT_UNSUPPORTED
+            return (M.MAV_RESULT_ACCEPTED if ok else M.MAV_RESULT_DENIED), ()
+        asked = {
+            M.MAV_CMD_REQUEST_MESSAGE: int(m.param1) if math.isfinite(m.param1) else -1,
+            M.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES: M.MAVLINK_MSG_ID_AUTOPILOT_VERSION,
+            M.MAV_CMD_GET_HOME_POSITION: M.MAVLINK_MSG_ID_HOME_POSITION,
+        }.get(cmd)
+        if asked is None:
+            return M.MAV_RESULT_UNSUPPORTED, ()
+        if asked in ONCE or (asked in self.streams.interval_ms and self._core is not None):
+            return M.MAV_RESULT_ACCEPTED, (asked,)
+        return M.MAV_RESULT_DENIED, ()  # a message this port does not have
 
-    def _send_once(self, msg_id: int) -> bool:
-        """MAV_CMD_REQUEST_MESSAGE: the message now, if this port has it."""
+    def _send_once(self, msg_id: int) -> None:
+        """MAV_CMD_REQUEST_MESSAGE: the message now (one this port has)."""
         if msg_id == M.MAVLINK_MSG_ID_AUTOPILOT_VERSION:
             major, minor, patch = (int(v) for v in __version__.split(".")[:3])
             version = (major << 24) | (minor << 16) | (patch << 8) | M.FIRMWARE_VERSION_TYPE_DEV
@@ -472,14 +474,8 @@ class GroundStation:
                     CAPABILITIES, version, 0, 0, 0, [0] * 8, [0] * 8, [0] * 8, 0, 0, 0
                 )
             )
-            return True
-        if msg_id == M.MAVLINK_MSG_ID_PROTOCOL_VERSION:
-            self.send(self.codec.protocol_version_encode(200, 100, 200, [0] * 8, [0] * 8))
-            return True
-        if msg_id in self.streams.interval_ms and self._core is not None:
+        elif msg_id in self.streams.interval_ms and self._core is not None:
             self._stream(msg_id)
-            return True
-        return False
 
     def _ack(self, m: Any, result: int) -> None:
         self.send(

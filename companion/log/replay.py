@@ -90,8 +90,8 @@ def rerun(
                 requests.setdefault(d["t_s"], []).append(GoTo(tuple(d["goal_ned_m"])))
             elif d["kind"] == "gcs_request":
                 requests.setdefault(d["t_s"], []).append(from_record(d["request"]))
-            else:
-                recorded_events.setdefault(d["t_s"], []).append(d["text"])
+            else:  # by the period that carried it (a request's answer: the next one)
+                recorded_events.setdefault(m.publish_ns // 1_000_000 / 1000.0, []).append(d["text"])
         elif m.topic == "/mavlink/companion_to_plant":
             for msg in parse_datagram(codec, m.data)[0]:
                 if msg.get_type() == "SERVO_OUTPUT_RAW":
