@@ -59,8 +59,9 @@ from hypothesis import strategies as st
 
 from companion.core import CompanionCore
 from companion.link import codec as companion_codec
-from companion.link.ground_station import GroundStation
+from companion.link.ground_station import GroundStation, Pending
 from companion.link.telemetry import StateAssembler
+from companion.requests import GoTo
 from companion.scenario import CompanionScenario
 from companion.session import Session
 from sitl import mav
@@ -720,6 +721,10 @@ def expected_goal(m: Any) -> tuple[float, float, float] | None:
     return xyz if all(map(math.isfinite, xyz)) else None
 
 
+def goal_of(p: Pending | str) -> tuple[float, float, float] | str:
+    return p if isinstance(p, str) else p.request.goal_ned_m
+
+
 class GcsHarness:
     def __init__(self) -> None:
         self.link = MemoryLink()
@@ -746,7 +751,9 @@ class GcsHarness:
         c0 = {k: getattr(self.gcs, k) for k in GCS_COUNTED}
         self.link.inbox = list(datagrams)
 
-        goals = self.gcs.goals()
+        goals = [
+            goal_of(p) for p in self.gcs.poll() if isinstance(p, str) or isinstance(p.request, GoTo)
+        ]
 
         for k, v0 in c0.items():
             assert getattr(self.gcs, k) - v0 == outcomes[k], (k, outcomes)

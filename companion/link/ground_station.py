@@ -347,17 +347,6 @@ class GroundStation:
         self.mission.tick(now)
         return out
 
-    def goals(self) -> list[tuple[float, float, float] | str]:
-        """Only the goals of :meth:`poll` (the rest answered or dropped): for tools that
-        just watch where the ground station sends the vehicle."""
-        got: list[tuple[float, float, float] | str] = []
-        for p in self.poll():
-            if isinstance(p, str):
-                got.append(p)
-            elif isinstance(p.request, GoTo):
-                got.append(p.request.goal_ned_m)
-        return got
-
     def _for_us(self, m: Any) -> bool:
         component = getattr(m, "target_component", 0)
         return m.target_system in (0, SYSTEM) and component in FOR_US

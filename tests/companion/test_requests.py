@@ -8,12 +8,15 @@ from __future__ import annotations
 
 import dataclasses
 from collections.abc import Callable
+from pathlib import Path
 
 import numpy as np
 import pytest
+from pymavlink import mavwp
 
 from companion.core import CompanionCore, StepOutput
 from companion.events import Event, EventKind
+from companion.geodesy import TangentPlane
 from companion.requests import (
     GoTo,
     Land,
@@ -26,7 +29,7 @@ from companion.requests import (
     from_record,
     to_record,
 )
-from companion.scenario import CompanionScenario, MissionSpec, Mode
+from companion.scenario import CompanionScenario, MissionSpec, Mode, load
 from companion.state import POSITION, state_vector
 from companion.tunables import BY_NAME, TUNABLES
 from sitl.faults import ScheduledFault
@@ -180,15 +183,16 @@ def test_land_comes_down_where_it_is_and_stops_the_motors() -> None:
     pwm: list[np.ndarray] = []
     events, answers, plant = fly(
         core,
-        6.0,
-        {1.0: GoTo((0.4, 0.3, -0.8)), 3.5: Land(), 5.5: GoTo((0.0, 0.0, -0.5))},
+        9.0,
+        {1.0: GoTo((0.4, 0.3, -0.8)), 3.5: Land(), 8.5: GoTo((0.0, 0.0, -0.5))},
         on_step=lambda out, x: pwm.append(out.pwm_norm),
     )
     assert answers[3.5].kind is EventKind.COMMAND and "landing at (0.40, 0.30)" in answers[3.5].text
     landed = next(e for e in events if e.kind is EventKind.LANDED)
     assert position(plant)[2] < 0.05 and abs(position(plant)[0] - 0.4) < 0.03
     assert not np.any(pwm[round(landed.t_s / 0.005) + 1])  # motors stopped from then on
-    assert answers[5.5].kind is EventKind.REQUEST_REFUSED  # no take-off: motors are off
+    assert landed.t_s == pytest.approx(3.5 + 0.8 / 0.2, abs=0.05)  # 0.2 m/s on average
+    assert answers[8.5].kind is EventKind.REQUEST_REFUSED  # no take-off: motors are off
     assert EventKind.CRASH not in {e.kind for e in events}
 
 
@@ -217,3 +221,22 @@ def test_terminate_cuts_the_motors_at_once_and_is_not_a_crash() -> None:
 )
 def test_a_request_survives_the_log(request_: Request) -> None:
     assert from_record(to_record(request_)) == request_
+
+
+def test_the_example_mission_file_and_scenario_are_one_mission() -> None:
+    root = Path(__file__).resolve().parents[2] / "examples"
+    sc = load(root / "square-mission.toml")
+    plane = TangentPlane(*sc.mission.origin_lla)
+    loader = mavwp.MAVWPLoader()  # pymavlink's reader of the QGC WPL format (as MAVProxy's)
+    loader.load(str(root / "square.waypoints"))
+    points = [
+        plane.to_local(w.x, w.y, plane.alt_m + w.z)
+        for w in (loader.wp(k) for k in range(loader.count()))
+    ]
+    want = [sc.mission.goal_ned_m, *sc.mission.waypoints_ned_m]
+    assert len(points) == len(want)
+    for got, expect in zip(points, want, strict=True):
+        assert got == pytest.approx(expect, abs=0.002)
+    events, _, plant = fly(CompanionCore(sc), 14.0)
+    assert [e.seq for e in events if e.kind is EventKind.WAYPOINT_REACHED] == [0, 1, 2]
+    assert np.linalg.norm(position(plant) - [0.0, 0.0, 0.5]) < 0.03

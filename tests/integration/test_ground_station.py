@@ -19,6 +19,7 @@ from pathlib import Path
 from typing import Any
 
 import pytest
+from pymavlink import mavwp
 
 from companion.geodesy import TangentPlane
 from companion.link.codec import new_codec, parse_datagram
@@ -29,6 +30,7 @@ from tests.integration.conftest import Client, companion, mavutil
 
 M = mavutil.mavlink
 ORIGIN = TangentPlane(45.4953, -73.5779, 40.0)  # the default [mission] origin_lla
+EXAMPLES = Path(__file__).resolve().parents[2] / "examples"
 
 
 def scenario(tmp_path: Path, extra: str = "") -> Path:
@@ -196,21 +198,24 @@ def mavproxy() -> str:
 
 
 def test_mavproxy_flies_position_param_and_a_mission(sitl_factory: Any, tmp_path: Path) -> None:
-    sc = scenario(tmp_path)
-    points = [(0.5, 0.5, -0.8), (0.5, -0.5, -0.8), (-0.5, -0.5, -0.6)]
-    lines = ["QGC WPL 110"]
-    for k, (n, e, d) in enumerate(points):
-        lat, lon, _ = ORIGIN.to_global(n, e, d)
-        lines.append(f"{k}\t0\t3\t16\t0.5\t0.05\t0\t0\t{lat:.8f}\t{lon:.8f}\t{-d}\t1")
-    (tmp_path / "square.waypoints").write_text("\n".join(lines) + "\n")
-    proc, port = start(sitl_factory, tmp_path, sc, 34.0)
+    """The README's commands: examples/hover.toml, then MAVProxy's `param show`, `param
+    set`, `position`, `wp load examples/square.waypoints` and `long MISSION_START`."""
+    sc = EXAMPLES / "hover.toml"
+    loader = mavwp.MAVWPLoader()
+    loader.load(str(EXAMPLES / "square.waypoints"))
+    points = [
+        ORIGIN.to_local(w.x, w.y, ORIGIN.alt_m + w.z)
+        for w in (loader.wp(k) for k in range(loader.count()))
+    ]
+    shutil.copy(EXAMPLES / "square.waypoints", tmp_path)
+    proc, port = start(sitl_factory, tmp_path, sc, 36.0)
     script = [
-        (6.0, "param show FDD_THRESH"),
+        (6.0, "param show FDD*"),
         (1.0, "param set RPL_RESERVE 0.05"),
         (1.5, "position 0.6 -0.9 -0.9"),
         (5.0, "wp load square.waypoints"),
         (2.0, "long MISSION_START 0 0"),
-        (15.0, "status"),
+        (14.0, "long DO_FLIGHTTERMINATION 1"),
     ]
     mp = subprocess.Popen(
         [
@@ -238,7 +243,9 @@ def test_mavproxy_flies_position_param_and_a_mission(sitl_factory: Any, tmp_path
     assert "param RPL_RESERVE 0.03 -> 0.05" in out, out  # param set, and its event
     assert "goal accepted" in out and "Got MISSION_ACK: TYPE_MISSION: ACCEPTED" in out, out
     assert "Got COMMAND_ACK: MISSION_START: ACCEPTED" in out and "mission complete" in out, out
-    assert r["goal_reached"] is True and r["crashed"] is False
+    assert "Got COMMAND_ACK: DO_FLIGHTTERMINATION: ACCEPTED" in out, out
+    assert "flight terminated: motors cut" in out, out
+    assert r["crashed"] is False  # a termination is asked for, not a loss of control
 
     # The raw frames from the plant show each goal flown: the vehicle was there.
     log = tmp_path / "run.mcap"
@@ -252,6 +259,6 @@ def test_mavproxy_flies_position_param_and_a_mission(sitl_factory: Any, tmp_path
         assert closest < 0.03, (goal, closest)
     decisions = [m.json() for m in messages(log, ("/companion/decision",))]
     requests = [d["request"]["type"] for d in decisions if d["kind"] == "gcs_request"]
-    assert requests == ["param_set", "upload_route", "start_route"], requests
-    assert [d["seq"] for d in decisions if d["kind"] == "waypoint_reached"] == [0, 1, 2]
+    assert requests == ["param_set", "upload_route", "start_route", "terminate"], requests
+    assert [d["seq"] for d in decisions if d["kind"] == "waypoint_reached"] == [0, 1, 2, 3]
     assert rerun(log).differences == []

@@ -51,7 +51,7 @@ def test_junk_and_strangers_do_not_evict_the_ground_station(signed: bool) -> Non
         s.sendto(data, link.address)
     time.sleep(0.1)  # loopback delivers at once; a busy machine may not
     for _ in range(5):
-        port.goals()
+        port.poll()
     port.heartbeat()
     assert heard(gcs)
     assert not any(heard(s) for s in strangers)
