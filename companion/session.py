@@ -27,7 +27,7 @@ from companion.link.codec import (
     parse_datagram,
     u32,
 )
-from companion.link.ground_station import GroundStation
+from companion.link.ground_station import GroundStation, Refusal
 from companion.link.telemetry import StateAssembler
 from companion.link.udp import Link
 from companion.log.record import record_request, record_step
@@ -198,8 +198,8 @@ class Session:
                 self.gcs.heartbeat()
         if self.gcs is not None and step % GCS_POLL_STEPS == 0:
             for pending in self.gcs.poll():
-                if isinstance(pending, str):
-                    self._event(f"refused: {pending}")
+                if isinstance(pending, Refusal):
+                    self._event(pending.text)
                     continue
                 event = self.core.request(t_s, pending.request)
                 if self.recorder is not None:

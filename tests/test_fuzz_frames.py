@@ -59,7 +59,7 @@ from hypothesis import strategies as st
 
 from companion.core import CompanionCore
 from companion.link import codec as companion_codec
-from companion.link.ground_station import GroundStation, Pending
+from companion.link.ground_station import GroundStation, Pending, Refusal
 from companion.link.telemetry import StateAssembler
 from companion.requests import GoTo
 from companion.scenario import CompanionScenario
@@ -197,6 +197,24 @@ def _valid_values(rng: random.Random, kind: str) -> tuple[Any, ...]:
     if kind == "hil_state_quaternion":
         q = (1.0, 0.0, 0.0, 0.0)
         return (_t_ms(rng) * 1000, q, 0.0, 0.0, 0.0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, -981)
+    if kind == "command_int":  # QGroundControl's "go to location", and others
+        lat, lon = 454953000 + rng.randint(-50, 50), -735779000 + rng.randint(-50, 50)
+        cmd = rng.choice((192, 192, 21, 300, 512, 511))
+        return (1, 1, 0, cmd, 0, 0, -1.0, 1.0, 0.0, math.nan, lat, lon, u(40.2, 41.0))
+    if kind == "set_position_target_global_int":
+        lat, lon = 454953000 + rng.randint(-50, 50), -735779000 + rng.randint(-50, 50)
+        return (0, 1, 1, 6, SPT_POSITION_ONLY, lat, lon, u(0.2, 1.0), *[0.0] * 8)
+    if kind == "mission_count":
+        return (1, 1, rng.randint(0, 3), 0)
+    if kind == "mission_item_int":
+        lat, lon = 454953000 + rng.randint(-50, 50), -735779000 + rng.randint(-50, 50)
+        return (1, 1, rng.randint(0, 2), 6, 16, 0, 1, 0.0, 0.1, 0.0, 0.0, lat, lon, u(0.2, 1.0), 0)
+    if kind in ("mission_request_int", "mission_request"):
+        return (1, 1, rng.randint(0, 3), 0)
+    if kind in ("mission_request_list", "mission_clear_all"):
+        return (1, 1, 0)
+    if kind == "request_data_stream":
+        return (1, 1, rng.choice((0, 1, 2, 6, 10, 11, 12)), rng.randint(0, 50), rng.randint(0, 1))
     raise ValueError(kind)
 
 
@@ -248,6 +266,28 @@ def _hostile_values(rng: random.Random, kind: str) -> tuple[Any, ...]:
         acc = [_int16(rng) for _ in range(3)]
         rates = [f(rng) for _ in range(3)]
         return (_uint(rng, 64), q, *rates, *ints, *shorts, *airspeeds, *acc)
+    i32 = lambda: rng.randint(-(2**31), 2**31 - 1)  # noqa: E731
+    if kind == "command_int":
+        cmd = rng.choice((192, 192, 21, 185, 300, 511, 512, 410, _uint(rng, 16)))
+        head = (_target(rng, 1), _target(rng, 1), _uint(rng, 8), cmd, _uint(rng, 8), _uint(rng, 8))
+        return (*head, *(f(rng) for _ in range(4)), i32(), i32(), f(rng))
+    if kind == "set_position_target_global_int":
+        frame = rng.choice((0, 3, 5, 6, 11, 1, _uint(rng, 8)))
+        mask = rng.choice((SPT_POSITION_ONLY, 0, 7, _uint(rng, 16)))
+        return (_uint(rng, 32), _target(rng, 1), _target(rng, 1), frame, mask, i32(), i32(),
+                *(f(rng) for _ in range(9)))  # fmt: skip
+    if kind == "mission_count":
+        return (_target(rng, 1), _target(rng, 1), _uint(rng, 16), _uint(rng, 8))
+    if kind == "mission_item_int":
+        head = (_target(rng, 1), _target(rng, 1), _uint(rng, 16), _uint(rng, 8), _uint(rng, 16))
+        return (*head, _uint(rng, 8), _uint(rng, 8), *(f(rng) for _ in range(4)), i32(), i32(),
+                f(rng), _uint(rng, 8))  # fmt: skip
+    if kind in ("mission_request_int", "mission_request"):
+        return (_target(rng, 1), _target(rng, 1), _uint(rng, 16), _uint(rng, 8))
+    if kind in ("mission_request_list", "mission_clear_all"):
+        return (_target(rng, 1), _target(rng, 1), _uint(rng, 8))
+    if kind == "request_data_stream":
+        return (_target(rng, 1), _target(rng, 1), _uint(rng, 8), _uint(rng, 16), _uint(rng, 8))
     raise ValueError(kind)
 
 
@@ -267,6 +307,16 @@ NATURAL_SOURCE = {
     "param_value": ((PLANT_SYS, PLANT_COMP),),
     "command_ack": ((PLANT_SYS, PLANT_COMP),),
     "hil_state_quaternion": ((PLANT_SYS, PLANT_COMP),),
+    # What ground stations send the companion's port (the plant takes none of it).
+    "command_int": ((GCS_SYS, GCS_COMP),),
+    "set_position_target_global_int": ((GCS_SYS, GCS_COMP),),
+    "mission_count": ((GCS_SYS, GCS_COMP),),
+    "mission_item_int": ((GCS_SYS, GCS_COMP),),
+    "mission_request_int": ((GCS_SYS, GCS_COMP),),
+    "mission_request": ((GCS_SYS, GCS_COMP),),
+    "mission_request_list": ((GCS_SYS, GCS_COMP),),
+    "mission_clear_all": ((GCS_SYS, GCS_COMP),),
+    "request_data_stream": ((GCS_SYS, GCS_COMP),),
 }
 FRAME_KINDS = tuple(NATURAL_SOURCE)
 
@@ -697,6 +747,9 @@ GCS_ACTED = ("goal",)  # a goal tuple or a refusal reason
 GCS_BENIGN = ("not a command",)
 
 
+ANY = "any finite goal, or a reason"
+
+
 def gcs_outcome(m: Any) -> str:
     kind = m.get_type()
     if kind == "BAD_DATA" and "signature" in m.reason:
@@ -708,21 +761,31 @@ def gcs_outcome(m: Any) -> str:
         and getattr(m, "target_component", 0) in (0, PLANT_COMP, COMPANION_COMP)
     ):
         return "not_for_us"  # any request addressed elsewhere
-    return "goal" if kind == "SET_POSITION_TARGET_LOCAL_NED" else "not a command"
+    if kind in ("SET_POSITION_TARGET_LOCAL_NED", "SET_POSITION_TARGET_GLOBAL_INT"):
+        return "goal"
+    if kind in ("COMMAND_LONG", "COMMAND_INT") and m.command == 192:  # go to location
+        return "goal"
+    return "not a command"
 
 
-def expected_goal(m: Any) -> tuple[float, float, float] | None:
+def expected_goal(m: Any) -> tuple[float, float, float] | str | None:
     """The goal a SET_POSITION_TARGET_LOCAL_NED must give, or None for a refusal. The port
     has seen no state yet, so the vehicle is at the origin with heading 0 and the offset
-    frames (7, 9) give the same goal as the absolute ones (1, 8)."""
+    frames (7, 9) give the same goal as the absolute ones (1, 8). Through the tangent
+    plane (global targets, go to location): ANY, a finite goal or a reason."""
+    if m.get_type() != "SET_POSITION_TARGET_LOCAL_NED":
+        return ANY
     xyz = (m.x, m.y, m.z)
     if m.type_mask & POSITION_IGNORE_BITS or m.coordinate_frame not in (1, 7, 8, 9):
         return None
     return xyz if all(map(math.isfinite, xyz)) else None
 
 
-def goal_of(p: Pending | str) -> tuple[float, float, float] | str:
-    return p if isinstance(p, str) else p.request.goal_ned_m
+def goal_of(p: Pending | Refusal) -> tuple[float, float, float] | str:
+    if isinstance(p, Refusal):
+        return p.text
+    assert isinstance(p.request, GoTo)
+    return p.request.goal_ned_m
 
 
 class GcsHarness:
@@ -733,7 +796,7 @@ class GcsHarness:
 
     def feed(self, datagrams: list[bytes]) -> None:
         outcomes: Counter[str] = Counter()
-        want: list[tuple[float, float, float] | None] = []
+        want: list[tuple[float, float, float] | str | None] = []
         n_frames = 0
         for data in datagrams:
             messages, truncated = decode(data)
@@ -752,7 +815,10 @@ class GcsHarness:
         self.link.inbox = list(datagrams)
 
         goals = [
-            goal_of(p) for p in self.gcs.poll() if isinstance(p, str) or isinstance(p.request, GoTo)
+            goal_of(p)
+            for p in self.gcs.poll()
+            if (isinstance(p, Refusal) and p.what in ("goal", "go to location"))
+            or (isinstance(p, Pending) and isinstance(p.request, GoTo))
         ]
 
         for k, v0 in c0.items():
@@ -762,7 +828,11 @@ class GcsHarness:
             assert tail == 0 and all(not _bad(r.get_type()) for r in replies), replies
         assert len(goals) == len(want) == outcomes["goal"], (goals, want)
         for got, expect in zip(goals, want, strict=True):
-            if expect is None:
+            if expect is ANY:
+                ok = isinstance(got, str) or all(math.isfinite(v) for v in got)
+                assert ok, got
+                self.tally["goal through the plane"] += 1
+            elif expect is None:
                 assert isinstance(got, str), got
                 self.tally["goal refused"] += 1
             else:

@@ -102,6 +102,18 @@ class Pending:
     reply: Callable[[Event], None]
 
 
+@dataclass(frozen=True)
+class Refusal:
+    """A request the port could not even put to the core (unusable frame, mission item)."""
+
+    what: str  # "goal", "mission", "go to location"
+    why: str
+
+    @property
+    def text(self) -> str:
+        return f"{self.what} refused: {self.why}"
+
+
 def accepted(e: Event) -> bool:
     return e.kind not in REFUSED
 
@@ -318,11 +330,11 @@ class GroundStation:
 
     # ---- what it takes ---------------------------------------------------------------------
 
-    def poll(self) -> list[Pending | str]:
+    def poll(self) -> list[Pending | Refusal]:
         """Frames received since the last call: requests for the core, or why one is
         unusable; what the port answers on its own (parameters, streams, downloads) is
         answered here."""
-        out: list[Pending | str] = []
+        out: list[Pending | Refusal] = []
         now = self.clock()
         for data, source in self.link.recv_from(0.0):
             messages, truncated = parse_datagram(self.codec, data)
@@ -351,7 +363,7 @@ class GroundStation:
         component = getattr(m, "target_component", 0)
         return m.target_system in (0, SYSTEM) and component in FOR_US
 
-    def _take(self, kind: str, m: Any, now: float) -> list[Pending | str]:
+    def _take(self, kind: str, m: Any, now: float) -> list[Pending | Refusal]:
         here = xyz_to_ned(*self._x[POSITION])
         if kind == "SET_POSITION_TARGET_LOCAL_NED":
             return [self._goal(local_target(m, here, -float(self._x[IPS])))]
@@ -372,7 +384,7 @@ class GroundStation:
                 self.text(f"param {m.param_id}: no such parameter", M.MAV_SEVERITY_WARNING)
                 return []
             return [
-                Pending(SetParam(TUNABLES[index].name, float(m.param_value)), self._echo(index))
+                Pending(SetParam(TUNABLES[index].name, _decimal(m.param_value)), self._echo(index))
             ]
         elif kind == "REQUEST_DATA_STREAM":
             self.streams.request_stream(m.req_stream_id, m.req_message_rate, bool(m.start_stop))
@@ -388,10 +400,12 @@ class GroundStation:
             return self._uploaded(self.mission.clear(m))
         return []
 
-    def _goal(self, goal: tuple[float, float, float] | str) -> Pending | str:
-        return goal if isinstance(goal, str) else Pending(GoTo(goal), lambda e: None)
+    def _goal(self, goal: tuple[float, float, float] | str) -> Pending | Refusal:
+        return (
+            Refusal("goal", goal) if isinstance(goal, str) else Pending(GoTo(goal), lambda e: None)
+        )
 
-    def _uploaded(self, items: tuple[Any, ...] | None) -> list[Pending | str]:
+    def _uploaded(self, items: tuple[Any, ...] | None) -> list[Pending | Refusal]:
         """A whole mission in: its waypoints to the core, the core's answer as MISSION_ACK."""
         if items is None:
             return []
@@ -400,7 +414,7 @@ class GroundStation:
             w = waypoint(item, self.plane)
             if not isinstance(w, Waypoint):
                 self.mission.ack(w[0])
-                return [f"mission refused: {w[1]}"]
+                return [Refusal("mission", w[1])]
             waypoints.append(w)
 
         def reply(e: Event) -> None:
@@ -410,7 +424,7 @@ class GroundStation:
 
         return [Pending(UploadRoute(tuple(waypoints)), reply)]
 
-    def _command(self, m: Any, here: tuple[float, float, float]) -> list[Pending | str]:
+    def _command(self, m: Any, here: tuple[float, float, float]) -> list[Pending | Refusal]:
         """COMMAND_LONG / COMMAND_INT: every one gets a COMMAND_ACK."""
         cmd = m.command
         ack = lambda result: self._ack(m, result)  # noqa: E731
@@ -426,7 +440,7 @@ class GroundStation:
             goal = reposition_goal(m, self.plane, here)
             if isinstance(goal, str):
                 ack(M.MAV_RESULT_DENIED)
-                return [f"go to location refused: {goal}"]
+                return [Refusal("go to location", goal)]
             return [Pending(GoTo(goal), ok)]
         if cmd == M.MAV_CMD_MISSION_START:
             return [Pending(StartRoute(max(0, int(m.param1))), ok)]
@@ -496,6 +510,12 @@ def _param_index(param_id: Any) -> int | None:
         if name in BY_NAME
         else None
     )
+
+
+def _decimal(value_f32: float) -> float:
+    """A PARAM_SET value as the person typed it: the shortest decimal that is the same
+    float32 (0.07, not 0.07000000029802322)."""
+    return float(str(np.float32(value_f32)))
 
 
 def _diagnosed_losses(core: CompanionCore) -> np.ndarray:

@@ -1,0 +1,109 @@
+"""What the port says of the vehicle's state (HEARTBEAT, SYS_STATUS) and how it answers
+requests, on a memory link: one state at a time."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from companion.core import CompanionCore
+from companion.events import Event, EventKind
+from companion.fdd.diagnosis import Diagnosis
+from companion.link.codec import mavlink, new_codec, parse_datagram
+from companion.link.ground_station import GroundStation, Pending, Refusal
+from companion.requests import SetParam
+from companion.scenario import CompanionScenario
+from companion.state import state_vector
+
+M = mavlink
+
+
+class Memory:
+    def __init__(self) -> None:
+        self.sent: list[bytes] = []
+        self.inbox: list[bytes] = []
+
+    def send(self, data: bytes) -> None:
+        self.sent.append(data)
+
+    def recv_from(self, timeout_s: float) -> list[tuple[bytes, tuple[str, int]]]:
+        out, self.inbox = [(d, ("127.0.0.1", 1)) for d in self.inbox], []
+        return out
+
+    def admit(self, addr: tuple[str, int]) -> None:
+        pass
+
+
+def port() -> tuple[GroundStation, Memory, CompanionCore]:
+    link = Memory()
+    gcs = GroundStation(link)  # type: ignore[arg-type]
+    core = CompanionCore(CompanionScenario())
+    x = state_vector((0.0, 0.0, 0.5), (0.0, 0.0, 0.0), (0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
+    gcs.update(0, core, x, core.step(0.0, x))
+    link.sent.clear()
+    return gcs, link, core
+
+
+def received(link: Memory, kind: str) -> list[Any]:
+    peer = new_codec(255, 190)
+    got = [m for data in link.sent for m in parse_datagram(peer, data)[0]]
+    return [m for m in got if m.get_type() == kind]
+
+
+def heartbeat(gcs: GroundStation, link: Memory) -> Any:
+    gcs.heartbeat()
+    return received(link, "HEARTBEAT")[-1]
+
+
+def test_the_heartbeat_follows_the_vehicle_active_critical_emergency() -> None:
+    gcs, link, core = port()
+    hb = heartbeat(gcs, link)
+    assert (hb.get_srcSystem(), hb.get_srcComponent()) == (1, 1)
+    assert hb.system_status == M.MAV_STATE_ACTIVE and hb.base_mode & M.MAV_MODE_FLAG_SAFETY_ARMED
+    core.diagnoser.history.append(Diagnosis(1.0, 1.2, (3,), (0.25,)))  # a diagnosed loss
+    assert heartbeat(gcs, link).system_status == M.MAV_STATE_CRITICAL
+    gcs._stream(M.MAVLINK_MSG_ID_SYS_STATUS)
+    status = received(link, "SYS_STATUS")[-1]
+    assert status.errors_count3 == 250 and status.onboard_control_sensors_health == 0
+    core.crash.reason = "tilt"
+    hb = heartbeat(gcs, link)
+    assert hb.system_status == M.MAV_STATE_EMERGENCY
+    assert not hb.base_mode & M.MAV_MODE_FLAG_SAFETY_ARMED
+
+
+def test_frames_carry_successive_sequence_numbers() -> None:
+    gcs, link, _ = port()
+    for _ in range(300):
+        gcs.heartbeat()
+    seqs = [m.get_seq() for m in received(link, "HEARTBEAT")]
+    assert seqs == [(seqs[0] + k) % 256 for k in range(300)]
+
+
+def test_a_param_set_is_answered_with_the_value_in_force() -> None:
+    gcs, link, core = port()
+    c = new_codec(255, 190)
+    link.inbox = [c.param_set_encode(1, 1, b"RPL_RESERVE", 0.07, 9).pack(c)]
+    (pending,) = gcs.poll()
+    assert isinstance(pending, Pending) and pending.request == SetParam("RPL_RESERVE", 0.07)
+    refused = Event(0.0, EventKind.REQUEST_REFUSED, "param refused: moving")
+    pending.reply(refused)  # refused: the old value
+    assert received(link, "PARAM_VALUE")[-1].param_value == np.float32(0.03)
+    pending.reply(core.request(0.0, pending.request))
+    value = received(link, "PARAM_VALUE")[-1]
+    assert value.param_id == "RPL_RESERVE" and value.param_value == np.float32(0.07)
+    link.inbox = [c.param_set_encode(1, 1, b"NO_SUCH", 1.0, 9).pack(c)]
+    assert gcs.poll() == []  # no PARAM_VALUE for a name that is not there, but a reason
+    assert "no such parameter" in received(link, "STATUSTEXT")[-1].text
+
+
+def test_unusable_targets_are_refused_with_what_and_why() -> None:
+    gcs, link, _ = port()
+    c = new_codec(255, 190)
+    link.inbox = [
+        c.set_position_target_local_ned_encode(
+            0, 1, 1, 8, 4039, 0, 0, 0, 1.0, 0, 0, 0, 0, 0, 0, 0
+        ).pack(c)
+    ]
+    (r,) = gcs.poll()
+    assert isinstance(r, Refusal) and r.text.startswith("goal refused: the target has no position")
