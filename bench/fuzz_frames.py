@@ -77,7 +77,7 @@ ROWS: dict[str, list[tuple[str, str]]] = {
 TARGETS = {
     "plant": "sitl.endpoint.PlantEndpoint.on_datagram (lockstep)",
     "companion": "companion.session.Session.run(0.0): its receive path",
-    "ground station": "companion.link.ground_station.GroundStation.goals",
+    "ground station": "companion.link.ground_station.GroundStation.poll",
 }
 
 

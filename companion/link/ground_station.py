@@ -443,7 +443,7 @@ class GroundStation:
                 return [Refusal("go to location", goal)]
             return [Pending(GoTo(goal), ok)]
         if cmd == M.MAV_CMD_MISSION_START:
-            return [Pending(StartRoute(max(0, int(m.param1))), ok)]
+            return [Pending(StartRoute(_whole(m.param1) or 0), ok)]
         result, then = self._command_here(cmd, m)
         ack(result)
         for msg_id in then:  # the acknowledgement first, then what was asked for
@@ -454,10 +454,15 @@ class GroundStation:
         """The commands the port answers without the core: their MAV_RESULT, and the
         messages to send after the COMMAND_ACK."""
         if cmd == M.MAV_CMD_SET_MESSAGE_INTERVAL:
-            ok = self.streams.set_interval(int(m.param1), m.param2)
+            msg_id, interval_us = _whole(m.param1), m.param2
+            ok = (
+                msg_id is not None
+                and math.isfinite(interval_us)
+                and self.streams.set_interval(msg_id, interval_us)
+            )
             return (M.MAV_RESULT_ACCEPTED if ok else M.MAV_RESULT_DENIED), ()
         asked = {
-            M.MAV_CMD_REQUEST_MESSAGE: int(m.param1) if math.isfinite(m.param1) else -1,
+            M.MAV_CMD_REQUEST_MESSAGE: _whole(m.param1) or -1,
             M.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES: M.MAVLINK_MSG_ID_AUTOPILOT_VERSION,
             M.MAV_CMD_GET_HOME_POSITION: M.MAVLINK_MSG_ID_HOME_POSITION,
         }.get(cmd)
@@ -510,6 +515,11 @@ def _param_index(param_id: Any) -> int | None:
         if name in BY_NAME
         else None
     )
+
+
+def _whole(v: float) -> int | None:
+    """A command parameter that names a number (an id, an index), or None."""
+    return int(v) if math.isfinite(v) and 0 <= v < 2**24 else None
 
 
 def _decimal(value_f32: float) -> float:
