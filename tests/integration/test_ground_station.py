@@ -261,4 +261,12 @@ def test_mavproxy_flies_position_param_and_a_mission(sitl_factory: Any, tmp_path
     requests = [d["request"]["type"] for d in decisions if d["kind"] == "gcs_request"]
     assert requests == ["param_set", "upload_route", "start_route", "terminate"], requests
     assert [d["seq"] for d in decisions if d["kind"] == "waypoint_reached"] == [0, 1, 2, 3]
+    to_gcs = [
+        f
+        for m in messages(log, ("/mavlink/gcs",))
+        if m.direction == "companion_to_gcs"
+        for f in parse_datagram(new_codec(255, 190), m.data)[0]
+    ]
+    reached = [f.seq for f in to_gcs if f.get_type() == "MISSION_ITEM_REACHED"]
+    assert reached == [0, 1, 2, 3], reached  # what the ground station was told
     assert rerun(log).differences == []
