@@ -10,15 +10,15 @@ import sys
 from pathlib import Path
 from typing import Any
 
+from companion.cli.run import loop_cpu
+
 
 def pin(pid: int) -> None:
-    """Put plant and companion on one CPU: in lockstep they take turns, and waking a process
-    on the other vCPU of this kind of VM costs more than the step itself (2x end to end,
-    docs/BENCHMARKS.md)."""
-    if hasattr(os, "sched_setaffinity"):
-        cpus = sorted(os.sched_getaffinity(0))
+    """Put a process on the CPU ``qball-ftc run`` gives a lockstep flight (``loop_cpu``)."""
+    cpu = loop_cpu()
+    if cpu is not None:
         with contextlib.suppress(OSError):
-            os.sched_setaffinity(pid, {cpus[-1]})
+            os.sched_setaffinity(pid, {cpu})
 
 
 def start_plant(*args: str) -> tuple[subprocess.Popen[str], int]:

@@ -8,6 +8,7 @@ against it, relays the companion's progress, and on Ctrl-C stops both. Then it w
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import math
 import os
@@ -16,6 +17,7 @@ import select
 import signal
 import subprocess
 import sys
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 from typing import Any
 
@@ -53,6 +55,12 @@ def add_parsers(sub: Any) -> None:
         "--signing-key", metavar="FILE", help="MAVLink 2 signing on both links (see qball-sitl)"
     )
     run.add_argument("--quiet", action="store_true", help="no progress lines")
+    run.add_argument(
+        "--no-pin",
+        action="store_true",
+        help="leave the processes to the scheduler and fly the modes in turn (lockstep "
+        "otherwise flies one mode per CPU, its plant and companion pinned to that CPU)",
+    )
     run.set_defaults(run=_run)
     demo = sub.add_parser(
         "demo",
@@ -72,7 +80,10 @@ def _demo(args: argparse.Namespace) -> int:
     rc = 0
     for name in DEMO_SCENARIOS:
         print(f"### {name}", flush=True)
-        rc |= fly(scenario_mod.find(name), Path(args.out) / name, modes, False, args.quiet)
+        rc |= fly(
+            scenario_mod.find(name), Path(args.out) / name, modes, False, args.quiet, None,
+            loop_cpus(),
+        )  # fmt: skip
     return rc
 
 
@@ -82,7 +93,8 @@ def _run(args: argparse.Namespace) -> int:
     modes = args.mode or [sc.mode.value]
     if args.signing_key and not Path(args.signing_key).is_file():
         raise ConfigError(f"--signing-key {args.signing_key}: no such file")
-    return fly(scenario, Path(args.out), modes, args.realtime, args.quiet, args.signing_key)
+    cpus = () if args.realtime or args.no_pin else loop_cpus()
+    return fly(scenario, Path(args.out), modes, args.realtime, args.quiet, args.signing_key, cpus)
 
 
 def fly(
@@ -92,19 +104,33 @@ def fly(
     realtime: bool,
     quiet: bool,
     signing_key: str | None = None,
+    cpus: tuple[int, ...] = (),
 ) -> int:
+    """Fly every mode; in lockstep with ``cpus``, one mode per CPU at a time, its plant and
+    companion pinned to that CPU (lockstep flights are independent: the same frames
+    whether they fly side by side or in turn)."""
     created = not out.exists()
     try:
         out.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
         raise ConfigError(f"--out {out}: cannot create ({exc.strerror})") from None
     results: dict[str, Any] = {}
+    side_by_side = len(cpus) > 1 and len(modes) > 1 and not realtime
+
+    def one(k: int, mode: str) -> dict[str, Any]:
+        if not quiet:
+            print(f"== {mode} ==" + (" (side by side, progress off)" if side_by_side else ""))
+        cpu = cpus[k % len(cpus)] if cpus else None
+        return _fly_one(scenario, out, mode, realtime, quiet or side_by_side, signing_key, cpu)
+
     try:
-        for mode in modes:
-            if not quiet:
-                print(f"== {mode} ==", flush=True)
-            results[mode] = _fly_one(scenario, out, mode, realtime, quiet, signing_key)
-            (out / "summary.json").write_text(json.dumps(results, indent=2) + "\n")
+        with ThreadPoolExecutor(len(cpus) if side_by_side else 1) as pool:
+            flights = [pool.submit(one, k, mode) for k, mode in enumerate(modes)]
+            for mode, flight in zip(modes, flights, strict=True):
+                results[mode] = flight.result()
+                if results[mode].get("ok"):
+                    report(out / f"{mode}.mcap", out)  # pyplot: in this thread only
+                (out / "summary.json").write_text(json.dumps(results, indent=2) + "\n")
     finally:
         if created and not any(out.iterdir()):  # nothing flew: leave nothing behind
             out.rmdir()
@@ -113,8 +139,41 @@ def fly(
     return 0 if all(r.get("ok") for r in results.values()) else 1
 
 
+def loop_cpus() -> tuple[int, ...]:
+    """The CPUs lockstep flights run on, one flight per CPU (none: one CPU only).
+
+    In lockstep a flight's plant and companion take turns; waking a process on the other
+    vCPU of this kind of VM costs more than a step (2x end to end for a bare client,
+    docs/BENCHMARKS.md), so both go on one CPU. The recorder, forked by the companion,
+    moves itself to the other CPUs (log/writer.py).
+    """
+    if not hasattr(os, "sched_getaffinity"):
+        return ()
+    cpus = tuple(sorted(os.sched_getaffinity(0), reverse=True))
+    return cpus if len(cpus) > 1 else ()
+
+
+def loop_cpu() -> int | None:
+    """The CPU one lockstep flight's plant and companion share (the benches use it)."""
+    cpus = loop_cpus()
+    return cpus[0] if cpus else None
+
+
+def _pin(proc: subprocess.Popen[str], cpu: int | None) -> None:
+    """Pin a child to ``cpu`` (set from here: ``preexec_fn`` is unsafe with threads)."""
+    if cpu is not None:
+        with contextlib.suppress(OSError):  # it may have exited already
+            os.sched_setaffinity(proc.pid, {cpu})
+
+
 def _fly_one(
-    scenario: Path, out: Path, mode: str, realtime: bool, quiet: bool, signing_key: str | None
+    scenario: Path,
+    out: Path,
+    mode: str,
+    realtime: bool,
+    quiet: bool,
+    signing_key: str | None,
+    cpu: int | None = None,
 ) -> dict[str, Any]:
     """One mode: the plant, then the companion against it; the companion's result record."""
     env = dict(os.environ, OPENBLAS_NUM_THREADS="1", PYTHONUNBUFFERED="1")
@@ -128,6 +187,7 @@ def _fly_one(
         text=True,
         env=env,
     )
+    _pin(plant, cpu)
     result_file = out / f"{mode}.result.json"
     result_file.unlink(missing_ok=True)
     companion: subprocess.Popen[str] | None = None
@@ -140,6 +200,7 @@ def _fly_one(
             text=True,
             env=env,
         )
+        _pin(companion, cpu)
         assert companion.stdout is not None
         for line in companion.stdout:
             if not quiet:
@@ -159,7 +220,6 @@ def _fly_one(
         return {"ok": False, "error": f"companion exited with {rc}"}
     record = json.loads(result_file.read_text())
     record["ok"] = True
-    report(out / f"{mode}.mcap", out)
     return record
 
 
@@ -221,6 +281,11 @@ def _fmt(v: Any, spec: str) -> str:
     return format(v, spec)
 
 
+def _cm(v_m: float | None) -> float | None:
+    """Metres to centimetres; None (a flight too short to be scored) stays None."""
+    return None if v_m is None else v_m * 100
+
+
 def _sat_after(values: list[float] | None) -> str:
     return "-" if values is None else " ".join(f"{v:.2f}" for v in values)
 
@@ -247,8 +312,8 @@ def table(results: dict[str, Any]) -> str:
             continue
         lines.append(
             f"{mode:<11} {_goal(r):<5} "
-            f"{_fmt(r['mission_time_s'], '9.2f')} {_fmt(r['final_error_m'] * 100, '8.2f')} "
-            f"{_fmt(r['rmse_m'] * 100, '7.2f')} "
+            f"{_fmt(r['mission_time_s'], '9.2f')} {_fmt(_cm(r['final_error_m']), '8.2f')} "
+            f"{_fmt(_cm(r['rmse_m']), '7.2f')} "
             f"{' '.join(f'{v:.4f}' for v in r['peak_pwm']):<31} "
             f"{' '.join(f'{v:.2f}' for v in r['saturated_time_s']):<23} "
             f"{_sat_after(r.get('saturated_after_tr_s')):<23} "

@@ -10,7 +10,7 @@ from pathlib import Path
 
 import pytest
 
-from companion.cli.run import DEMO_SCENARIOS, _plant_port
+from companion.cli.run import DEMO_SCENARIOS, _plant_port, table
 from companion.errors import ConfigError
 from companion.scenario import find, load, shipped_names
 
@@ -56,3 +56,14 @@ def test_a_plant_that_fails_says_why() -> None:
     proc = _python("import sys; sys.exit('qball-sitl: error: bad scenario')")
     with pytest.raises(ConfigError, match="the plant did not start: qball-sitl: error: bad"):
         _plant_port(proc, 30.0)
+
+
+def test_the_table_shows_a_flight_too_short_to_score_with_dashes() -> None:
+    record = {
+        "ok": True, "goal_reached": False, "mission_time_s": None, "final_error_m": 1.4994,
+        "rmse_m": None, "peak_pwm": [0.0335] * 4, "saturated_time_s": [0.0] * 4,
+        "saturated_after_tr_s": None, "detected_at_s": None, "diagnosed_motor": None,
+        "loss_estimate": None, "replanned": False,
+    }  # fmt: skip
+    row = table({"ftc+replan": record}).splitlines()[-1]
+    assert row.split()[:5] == ["ftc+replan", "no", "-", "149.94", "-"], row
