@@ -558,6 +558,8 @@ class MemoryLink:
     def admit(self, addr: tuple[str, int]) -> None:
         pass
 
+    has_peer = True
+
     def close(self) -> None:
         pass
 

@@ -146,7 +146,10 @@ class GroundStation:
     # ---- what it sends -------------------------------------------------------------------
 
     def send(self, msg: Any) -> None:
-        """Pack and send one message; each frame carries the next sequence number."""
+        """Pack and send one message; each frame carries the next sequence number. With
+        no ground station to send to, nothing is packed, sent or recorded."""
+        if not self.link.has_peer:
+            return
         frame = msg.pack(self.codec)
         self.codec.seq = (self.codec.seq + 1) % 256
         self.link.send(frame)
@@ -159,6 +162,8 @@ class GroundStation:
             self.plane = TangentPlane(*core.scenario.mission.origin_lla)
             self.mission.plane = self.plane
         self._core, self._x, self._out, self._t_ms = core, x, out, t_ms
+        if not self.link.has_peer:  # nobody to stream to: not even the encoding
+            return
         for msg_id in self.streams.due(t_ms):
             self._stream(msg_id)
 

@@ -39,6 +39,11 @@ class PeerLink(Link, Protocol):
 
     def admit(self, addr: Address) -> None: ...
 
+    @property
+    def has_peer(self) -> bool:
+        """Whether a send reaches anyone (a port nobody has spoken to yet: no)."""
+        ...
+
 
 def is_loopback(host: str) -> bool:
     """Whether ``host`` is this machine only (127.0.0.0/8, ::1, localhost)."""
@@ -111,6 +116,10 @@ class UdpClientLink(_Udp):
     def admit(self, addr: Address) -> None:
         """The peer is fixed."""
 
+    @property
+    def has_peer(self) -> bool:
+        return True
+
 
 class UdpServerLink(_Udp):
     """Bound socket; sends to every peer heard from (at most :data:`PEER_LIMIT`)."""
@@ -144,6 +153,10 @@ class UdpServerLink(_Udp):
     def recv_from(self, timeout_s: float) -> list[tuple[bytes, Address]]:
         """Every datagram with its source; a source becomes a peer only once admitted."""
         return self._drain(timeout_s)
+
+    @property
+    def has_peer(self) -> bool:
+        return bool(self.peers)
 
     def admit(self, addr: Address) -> None:
         """Send to ``addr`` from now on (the least recently heard of ``PEER_LIMIT`` goes)."""

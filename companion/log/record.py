@@ -74,5 +74,9 @@ class RecordingLink:
     def admit(self, addr: Address) -> None:
         self.link.admit(addr)
 
+    @property
+    def has_peer(self) -> bool:
+        return self.link.has_peer
+
     def close(self) -> None:
         self.link.close()

@@ -34,6 +34,8 @@ class Memory:
     def admit(self, addr: tuple[str, int]) -> None:
         pass
 
+    has_peer = True
+
 
 def port() -> tuple[GroundStation, Memory, CompanionCore]:
     link = Memory()
@@ -107,3 +109,17 @@ def test_unusable_targets_are_refused_with_what_and_why() -> None:
     ]
     (r,) = gcs.poll()
     assert isinstance(r, Refusal) and r.text.startswith("goal refused: the target has no position")
+
+
+def test_with_nobody_listening_nothing_is_encoded_sent_or_recorded() -> None:
+    gcs, link, core = port()
+    link.has_peer = False  # type: ignore[misc]
+    x = state_vector((0.0, 0.0, 0.5), (0.0, 0.0, 0.0), (0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
+    for k in range(1, 400):
+        gcs.update(5 * k, core, x, core.step(0.005 * k, x))
+    gcs.heartbeat()
+    gcs.text("nobody hears this")
+    assert link.sent == []
+    link.has_peer = True  # type: ignore[misc]
+    gcs.update(2000, core, x, core.step(2.0, x))
+    assert {m.get_type() for m in received(link, "ATTITUDE")} == {"ATTITUDE"}
