@@ -41,18 +41,6 @@ def parse_datagram(codec: Codec, data: bytes) -> tuple[list[Message], int]:
 
     A partial frame at the end of a datagram is dropped rather than glued to the next.
     """
-    if codec.signing.secret_key is None:  # the hot path: whole MAVLink 2 frames only
-        frames = _whole_frames(data)
-        if frames is not None:
-            try:
-                return [codec.decode(f) for f in frames], 0
-            except mavlink.MAVError:
-                pass  # a bad frame: pymavlink's parser says which, as it always has
-    return parse_datagram_bytewise(codec, data)
-
-
-def parse_datagram_bytewise(codec: Codec, data: bytes) -> tuple[list[Message], int]:
-    """:func:`parse_datagram` by pymavlink's byte-by-byte parser alone (the general path)."""
     messages = codec.parse_buffer(data) or []
     leftover = codec.buf_len()
     if leftover:
@@ -60,29 +48,6 @@ def parse_datagram_bytewise(codec: Codec, data: bytes) -> tuple[list[Message], i
         codec.buf_index = 0
         codec.expected_length = mavlink.HEADER_LEN_V1 + 2
     return messages, leftover
-
-
-def _whole_frames(data: bytes) -> list[bytearray] | None:
-    """``data`` cut into MAVLink 2 frames, or None unless it is nothing but whole ones
-    with no unknown incompatibility flag. Each is then decoded by pymavlink's own
-    ``decode`` (CRC, unpacking, the message object); skipped is only its byte-by-byte
-    parser (~3/4 of the cost of a lockstep answer's three frames). Anything else takes
-    the general path (``tests/companion/link/test_codec_fast_path.py``)."""
-    frames: list[bytearray] = []
-    i, n = 0, len(data)
-    while i < n:
-        if data[i] != mavlink.PROTOCOL_MARKER_V2 or n - i < mavlink.HEADER_LEN_V2 + 2:
-            return None
-        flags = data[i + 2]
-        if flags & ~mavlink.MAVLINK_IFLAG_SIGNED:
-            return None
-        end = i + mavlink.HEADER_LEN_V2 + data[i + 1] + 2
-        end += mavlink.MAVLINK_SIGNATURE_BLOCK_LEN if flags else 0
-        if end > n:
-            return None
-        frames.append(bytearray(data[i:end]))
-        i = end
-    return frames
 
 
 # ---- MAVLink 2 signing (SPEC 4) ------------------------------------------------------
