@@ -292,10 +292,6 @@ class CompanionCore:
             return self.mission.plan.certificate.t_f_s
         return self._t_frep_s
 
-    def set_goal(self, t_s: float, goal_ned_m: tuple[float, float, float]) -> Event:
-        """A goal from the ground station; the event also comes out of the next step."""
-        return self.request(t_s, GoTo(goal_ned_m))
-
     def request(self, t_s: float, req: Request) -> Event:
         """A ground station's request (companion/requests.py), carried out or refused; the
         event also comes out of the next step."""
@@ -345,7 +341,7 @@ class CompanionCore:
     def _apply_scenario(self, scenario: CompanionScenario) -> None:
         """The tunables in force from now on (the estimator, the LQR and the mode stay)."""
         self.scenario = scenario
-        self.diagnoser.cfg = scenario.diagnosis
+        self.diagnoser.configure(scenario.diagnosis)
         self.mission.spec = scenario.mission
         self.mission.pwm_reserve = scenario.replan.pwm_reserve
 

@@ -61,6 +61,7 @@ class Mission:
         self.current_seq = 0  # the mission item flown or next (MISSION_CURRENT)
         self._reached_at_s: float | None = None
         self.landing = False
+        self.route_complete = False  # the stored route has been flown to its end
 
     def limits(self, gamma: Gamma | None = None) -> Limits:
         """The plan bounds under ``gamma`` (default: the Γ̂ in force); a plan under a
@@ -173,6 +174,7 @@ class Mission:
         self._reached_at_s = None
         self.leg = None
         if not self.queue:
+            self.route_complete = True
             return [*events, Event(t_s, EventKind.MISSION, "mission complete")]
         return [*events, self._fly(t_s, self.queue.pop(0))]
 
@@ -183,14 +185,18 @@ class Mission:
                 t_s, EventKind.REQUEST_REFUSED,
                 f"mission start refused: no item {first} (the mission has {len(self.route)})",
             )  # fmt: skip
-        self.queue = list(self.route[first + 1 :])
-        self.pending = False
-        self._reached_at_s = None
-        return self._fly(t_s, self.route[first])
+        event = self._fly(t_s, self.route[first])
+        if event.kind is EventKind.PLAN:  # flying it: the route replaces the scenario's move
+            self.queue = list(self.route[first + 1 :])
+            self.pending = False
+            self.landing = False
+            self._reached_at_s = None
+        return event
 
     def set_route(self, t_s: float, waypoints: tuple[Waypoint, ...]) -> Event:
-        """Store a mission (flown on :meth:`start_route`); one flying is stopped after its
-        leg. Refused whole, with the item, if an item is outside the fence."""
+        """Store a mission (flown on :meth:`start_route`); one being flown stops: the move
+        under way ends and the vehicle holds there. Refused whole, with the item, if an item
+        is outside the fence."""
         for w in waypoints:
             reason = _goal_problem(w.goal_ned_m, self.spec.fence_ned_m)
             if reason is not None:
@@ -199,6 +205,9 @@ class Mission:
                 )
         self.route = waypoints
         self.queue = []
+        self.leg = None
+        self._reached_at_s = None
+        self.route_complete = False
         return Event(t_s, EventKind.MISSION, f"mission stored: {len(waypoints)} items")
 
     def _fly(self, t_s: float, w: Waypoint) -> Event:
@@ -210,6 +219,7 @@ class Mission:
             self.queue = []
             return Event(t_s, EventKind.REQUEST_REFUSED, f"mission item {w.seq} refused: {exc}")
         self.leg = w
+        self.route_complete = False
         self.goal_xyz = goal
         self.plan = self.plan or plan
         return self.adopt(plan, t_s, f"mission item {w.seq}")
@@ -219,6 +229,8 @@ class Mission:
         rest, the descent is the rest-to-rest shape (48) stretched to ``LAND_SPEED_MPS`` on
         average: a minimum-time descent would bring the motors to their lower bound, and
         with no thrust there is no attitude control to hold the position."""
+        if self.landing:  # already coming down (a ground station may send it again)
+            return Event(t_s, EventKind.COMMAND, "landing already under way")
         here = self.reference_at(t_s)[0]
         ground = np.array([here[0], here[1], 0.0])
         try:

@@ -80,6 +80,11 @@ class Diagnoser:
         """When the first fault was detected."""
         return self.history[0].t_detect_s if self.history else self._t_detect_s
 
+    def configure(self, cfg: DiagnosisConfig) -> None:
+        """New thresholds from now on; the settling window keeps its latest samples."""
+        self.cfg = cfg
+        self._window = deque(list(self._window)[-cfg.settle_steps :], maxlen=cfg.settle_steps)
+
     def update(self, t_s: float, w_hat: np.ndarray, trusted: bool = True) -> Phase | None:
         """Feed one estimate; returns the phase entered at this sample, else None.
 

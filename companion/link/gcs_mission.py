@@ -70,6 +70,8 @@ def waypoint(item: Item, plane: TangentPlane) -> Waypoint | tuple[int, str]:
             M.MAV_MISSION_UNSUPPORTED,
             f"item {item.seq}: command {item.command} not supported (NAV_WAYPOINT only)",
         )
+    if not math.isfinite(item.z):
+        return (M.MAV_MISSION_INVALID, f"item {item.seq}: non-finite altitude")
     if item.frame == M.MAV_FRAME_LOCAL_NED:
         goal: tuple[float, float, float] | str = (
             item.x / LOCAL_SCALE,
@@ -165,7 +167,11 @@ class MissionTransfer:
         self.send(self.codec.mission_count_encode(*peer, count, m.mission_type))
 
     def request_item(self, m: Any) -> None:
-        if m.mission_type != M.MAV_MISSION_TYPE_MISSION or not 0 <= m.seq < len(self.items):
+        if m.mission_type != M.MAV_MISSION_TYPE_MISSION:
+            return
+        if not 0 <= m.seq < len(self.items):
+            self._peer = (m.get_srcSystem(), m.get_srcComponent())
+            self.ack(M.MAV_MISSION_INVALID_SEQUENCE)
             return
         it = self.items[m.seq]
         peer = (m.get_srcSystem(), m.get_srcComponent())

@@ -1,10 +1,13 @@
 """Position targets as the autopilots read them (SPEC 4): MAVLink fields -> a NED goal.
 
-``SET_POSITION_TARGET_LOCAL_NED`` with ArduPilot Copter's guided-mode meaning of the
-frame: ``LOCAL_NED`` (1) and ``BODY_NED`` (8) give positions from the local origin (8
-only turns velocities into the heading frame, and velocities are not taken);
-``LOCAL_OFFSET_NED`` (7) an offset from where the vehicle is; ``BODY_OFFSET_NED`` (9) an
-offset in the heading frame (x forward, y right, z down). ``SET_POSITION_TARGET_GLOBAL_INT``
+``SET_POSITION_TARGET_LOCAL_NED`` with the frame's meaning as ArduPilot's "Copter
+Commands in Guided Mode" documents it: ``LOCAL_NED`` (1) and ``BODY_NED`` (8) give
+positions from the local origin (8 turns only velocities into the heading frame, and
+velocities are not taken); ``LOCAL_OFFSET_NED`` (7) an offset from where the vehicle is;
+``BODY_OFFSET_NED`` (9) an offset in the heading frame (x forward, y right, z down). A
+review of ArduPilot's code reports that it treats 8 like 9 (offset, heading frame); this
+port follows the documentation, which MAVProxy's ``position`` (frame 8) is written
+against: docs/GROUND_STATION.md. ``SET_POSITION_TARGET_GLOBAL_INT``
 and ``MAV_CMD_DO_REPOSITION`` go through the plant's local tangent plane. Each function
 returns the goal, or why the target cannot be flown.
 """
@@ -85,7 +88,9 @@ def global_int_target(m: Any, plane: TangentPlane, here_ned: Ned) -> Ned | str:
 
 def reposition_goal(m: Any, plane: TangentPlane, here_ned: Ned) -> Ned | str:
     """``MAV_CMD_DO_REPOSITION`` (COMMAND_INT: x, y in 1e-7 deg; COMMAND_LONG: param5,
-    param6 in deg, frame GLOBAL): latitude, longitude, altitude; unset ones stay."""
+    param6 in deg, frame GLOBAL as MAVLink takes it, altitude AMSL; ArduPilot reads a
+    COMMAND_LONG's altitude above home instead): latitude, longitude, altitude; unset
+    ones stay."""
     here = plane.to_global(*here_ned)
     if m.get_type() == "COMMAND_INT":
         frame = m.frame

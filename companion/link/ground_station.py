@@ -249,7 +249,7 @@ class GroundStation:
             p = self.plane
             self.send(
                 c.gps_global_origin_encode(
-                    _e7(p.lat_deg), _e7(p.lon_deg), round(p.alt_m * 1000), t_ms * 1000
+                    _e7(p.lat_deg), _e7(p.lon_deg), _i32(p.alt_m * 1000), t_ms * 1000
                 )
             )
 
@@ -264,8 +264,8 @@ class GroundStation:
                 u32(self._t_ms),
                 _e7(lat),
                 _e7(lon),
-                round(alt * 1000),
-                round(-d * 1000),
+                _i32(alt * 1000),
+                _i32(-d * 1000),
                 _cm(vn),
                 _cm(ve),
                 _cm(vd),
@@ -281,7 +281,7 @@ class GroundStation:
             self.codec.home_position_encode(
                 _e7(lat),
                 _e7(lon),
-                round(alt * 1000),
+                _i32(alt * 1000),
                 n,
                 e,
                 0.0,
@@ -318,13 +318,16 @@ class GroundStation:
     def _mission_current(self) -> None:
         assert self._core is not None
         m = self._core.mission
-        if not self.mission.items:
-            state = M.MISSION_STATE_NO_MISSION
+        total = len(self.mission.items)
+        if not total:
+            state, total = M.MISSION_STATE_NO_MISSION, 65535  # UINT16_MAX: no mission
         elif m.leg is not None or m.queue:
             state = M.MISSION_STATE_ACTIVE
+        elif m.route_complete:
+            state = M.MISSION_STATE_COMPLETE
         else:
             state = M.MISSION_STATE_NOT_STARTED
-        self.send(self.codec.mission_current_encode(m.current_seq, len(self.mission.items), state))
+        self.send(self.codec.mission_current_encode(m.current_seq, total, state))
 
     def events(self, events: tuple[Event, ...]) -> None:
         """What the mission protocol reports of the period's events."""
@@ -344,23 +347,24 @@ class GroundStation:
         for data, source in self.link.recv_from(0.0):
             messages, truncated = parse_datagram(self.codec, data)
             self.bad_frames += truncated > 0
-            taken = False
+            good = []
             for m in messages:
                 kind = m.get_type()
                 if kind == "BAD_DATA" and "signature" in getattr(m, "reason", ""):
                     self.bad_signature += 1
-                    continue
-                if kind == "BAD_DATA" or kind.startswith("UNKNOWN_"):
+                elif kind == "BAD_DATA" or kind.startswith("UNKNOWN_"):
                     self.bad_frames += 1
-                    continue
-                # A peer is one that sent a frame the port takes (signed, when signing is on).
-                taken = taken or not self.signing or bool(getattr(m, "_signed", False))
+                else:
+                    good.append(m)
+            # A peer is one that sent a frame the port takes (signed, when signing is on);
+            # admitted first, so that the answers to this very datagram reach it.
+            if any(not self.signing or bool(getattr(m, "_signed", False)) for m in good):
+                self.link.admit(source)
+            for m in good:
                 if hasattr(m, "target_system") and not self._for_us(m):
                     self.not_for_us += 1  # another vehicle's or component's
                     continue
-                out.extend(self._take(kind, m, now))
-            if taken:
-                self.link.admit(source)
+                out.extend(self._take(m.get_type(), m, now))
         self.mission.tick(now)
         return out
 
@@ -387,6 +391,10 @@ class GroundStation:
             index = _param_index(m.param_id)
             if index is None:  # no PARAM_VALUE (as autopilots do), but a reason
                 self.text(f"param {m.param_id}: no such parameter", M.MAV_SEVERITY_WARNING)
+                return []
+            if not math.isfinite(m.param_value):  # refused here: the log keeps finite numbers
+                self.text(f"param {m.param_id}: not a finite value", M.MAV_SEVERITY_WARNING)
+                self._param_value(index)
                 return []
             return [
                 Pending(SetParam(TUNABLES[index].name, _decimal(m.param_value)), self._echo(index))
@@ -543,7 +551,12 @@ def _diagnosed_losses(core: CompanionCore) -> np.ndarray:
 
 
 def _e7(deg: float) -> int:
-    return round(deg * 1e7)
+    return _i32(deg * 1e7)
+
+
+def _i32(v: float) -> int:
+    """An int32 field, clamped (a state far outside any map still packs)."""
+    return max(-(2**31), min(2**31 - 1, round(v)))
 
 
 def _cm(v_mps: float) -> int:

@@ -240,3 +240,35 @@ def test_the_example_mission_file_and_scenario_are_one_mission() -> None:
     events, _, plant = fly(CompanionCore(sc), 14.0)
     assert [e.seq for e in events if e.kind is EventKind.WAYPOINT_REACHED] == [0, 1, 2]
     assert np.linalg.norm(position(plant) - [0.0, 0.0, 0.5]) < 0.03
+
+
+def test_a_settling_window_set_from_the_ground_station_is_the_one_in_force() -> None:
+    """FDD_SETTLE 20: the diagnosis comes once 20 steady samples are in, well before the
+    100-sample identification limit (which a window stuck at its old length would hit)."""
+    core = CompanionCore(CompanionScenario(mission=HOVER, mode=Mode.FTC))
+    plant = Plant(
+        dataclasses.replace(PlantScenario(), faults=(ScheduledFault(2, 0.3, 2.0),)),
+        np.random.default_rng(1),
+    )
+    _, answers, _ = fly(core, 4.0, {1.0: SetParam("FDD_SETTLE", 20)}, plant=plant)
+    assert answers[1.0].kind is EventKind.PARAM
+    (d,) = core.diagnoser.history
+    limit = core.scenario.diagnosis.max_identify_steps * core.params.control_period_s
+    assert d.t_diagnose_s - d.t_detect_s < limit - 0.1, d
+
+
+def test_land_again_while_landing_changes_nothing_and_a_mission_started_then_flies() -> None:
+    core = CompanionCore(CompanionScenario(mission=HOVER))
+    route = (Waypoint(0, (0.3, 0.0, -0.5), radius_m=0.05),)
+    events, answers, plant = fly(
+        core,
+        8.0,
+        {0.5: UploadRoute(route), 1.0: Land(), 1.2: Land(), 1.5: StartRoute(0), 7.5: Land()},
+    )
+    assert answers[1.0].text.endswith("t_f 2.50s")  # the slow descent
+    assert answers[1.2].text == "landing already under way"
+    assert answers[1.5].kind is EventKind.PLAN  # the landing is called off for the mission
+    assert [e.seq for e in events if e.kind is EventKind.WAYPOINT_REACHED] == [0]
+    assert EventKind.LANDED not in {e.kind for e in events}
+    assert np.linalg.norm(position(plant) - [0.3, 0.0, 0.5]) < 0.03
+    assert answers[7.5].text.startswith("landing at (0.30, 0.00)")  # a new landing, planned

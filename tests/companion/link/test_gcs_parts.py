@@ -181,3 +181,8 @@ def test_an_upload_that_stops_is_given_up_and_said_so() -> None:
     assert [m.get_type() for m in wire.sent].count("MISSION_REQUEST_INT") == 6
     assert wire.sent[-1].get_type() == "MISSION_ACK"
     assert wire.sent[-1].type == M.MAV_MISSION_OPERATION_CANCELLED and not t.uploading
+
+
+def test_a_global_item_without_a_finite_altitude_is_invalid_not_on_the_ground() -> None:
+    got = waypoint(item_from(item(0, 1.0, 1.0, math.nan)), PLANE)
+    assert not isinstance(got, Waypoint) and got[0] == M.MAV_MISSION_INVALID

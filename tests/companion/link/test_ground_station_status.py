@@ -32,7 +32,7 @@ class Memory:
         return out
 
     def admit(self, addr: tuple[str, int]) -> None:
-        pass
+        self.has_peer = True
 
     has_peer = True
 
@@ -123,3 +123,26 @@ def test_with_nobody_listening_nothing_is_encoded_sent_or_recorded() -> None:
     link.has_peer = True  # type: ignore[misc]
     gcs.update(2000, core, x, core.step(2.0, x))
     assert {m.get_type() for m in received(link, "ATTITUDE")} == {"ATTITUDE"}
+
+
+def test_the_first_datagram_from_a_new_ground_station_is_answered() -> None:
+    gcs, link, _ = port()
+    link.has_peer = False  # type: ignore[misc]  # nobody has spoken yet
+    c = new_codec(255, 190)
+    link.inbox = [
+        c.command_long_encode(1, 1, M.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES, 0, 1, 0, 0, 0, 0,
+                              0, 0).pack(c)
+    ]  # fmt: skip
+    assert gcs.poll() == []
+    ack = received(link, "COMMAND_ACK")
+    assert [a.result for a in ack] == [M.MAV_RESULT_ACCEPTED]
+    assert received(link, "AUTOPILOT_VERSION")
+
+
+def test_a_state_far_off_any_map_still_packs_and_no_mission_is_65535() -> None:
+    gcs, link, core = port()
+    x = state_vector((3e38, -3e38, 3e38), (1e30, 0.0, 0.0), (0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
+    gcs.update(1000, core, x, core.step(1.0, x))
+    pos = received(link, "GLOBAL_POSITION_INT")[-1]
+    assert pos.lat == 2**31 - 1 and pos.vx == 32767
+    assert received(link, "MISSION_CURRENT")[-1].total == 65535
