@@ -247,7 +247,7 @@ class Mission:
         self.landing = True
         self.goal_xyz = ground
         self.adopt(plan, t_s, "land")
-        n, e, _ = xyz_to_ned(*ground)
+        n, e = (round(v, 2) + 0.0 for v in xyz_to_ned(*ground)[:2])  # no "-0.00"
         return Event(
             t_s, EventKind.COMMAND,
             f"landing at ({n:.2f}, {e:.2f}) NED: t_f {plan.certificate.t_f_s:.2f}s",
