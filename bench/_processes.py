@@ -10,7 +10,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from companion.cli.run import loop_cpu
+from companion.flights.process import loop_cpu
 
 
 def pin(pid: int) -> None:

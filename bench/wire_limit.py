@@ -27,7 +27,7 @@ os.environ["MAVLINK20"] = "1"
 from pymavlink.dialects.v20 import common as mavlink
 from run_speed import LONG_S, SHORT_S, scenario_for, timed_run
 
-from companion.cli.run import loop_cpu
+from companion.flights.process import loop_cpu
 
 PERIOD_S = 0.005
 

@@ -2,7 +2,8 @@
 
 The core (``companion/*.py`` but the session, with ``fdd/`` and ``planning/``) is pure: no
 I/O rooms. ``link/`` (the MAVLink shell) and ``log/`` (the record) sit on the core;
-``session`` drives core, link and log together; ``cli/`` sits on top. ``companion`` and
+``session`` drives core, link and log together; ``flights/`` runs whole flights as
+processes (one, or a campaign); ``cli/`` sits on top. ``companion`` and
 ``sitl`` never import each other, and the benches use public names only.
 """
 
@@ -20,19 +21,20 @@ def _room(module: str) -> str:
     parts = module.split(".")
     if parts[0] != "companion":
         return parts[0]
-    if len(parts) > 1 and parts[1] in ("link", "log", "cli", "session"):
+    if len(parts) > 1 and parts[1] in ("link", "log", "cli", "session", "flights"):
         return parts[1]
     return "core"  # the algorithm, fdd/ and planning/
 
 
 # room -> rooms it must not import
 FORBIDDEN = {
-    "core": {"link", "log", "cli", "session", "sitl"},
-    "link": {"log", "cli", "session", "sitl"},
-    "log": {"cli", "session", "sitl"},
-    "session": {"cli", "sitl"},
+    "core": {"link", "log", "cli", "session", "sitl", "flights"},
+    "link": {"log", "cli", "session", "sitl", "flights"},
+    "log": {"cli", "session", "sitl", "flights"},
+    "session": {"cli", "sitl", "flights"},
+    "flights": {"cli", "sitl"},
     "cli": {"sitl"},
-    "sitl": {"core", "link", "log", "cli", "session"},
+    "sitl": {"core", "link", "log", "cli", "session", "flights"},
 }
 
 
@@ -68,7 +70,7 @@ def test_each_room_imports_only_what_lies_beneath_it(path: Path) -> None:
 
 def test_the_rooms_are_the_ones_the_architecture_names() -> None:
     rooms = {p.name for p in (ROOT / "companion").iterdir() if (p / "__init__.py").exists()}
-    assert rooms == {"cli", "fdd", "link", "log", "planning"}
+    assert rooms == {"cli", "fdd", "flights", "link", "log", "planning"}
     rooms = {_room(_module_name(p)) for p in SOURCES}
     assert rooms == set(FORBIDDEN)
 

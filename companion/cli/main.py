@@ -7,7 +7,7 @@ import re
 import sys
 from typing import NoReturn
 
-from companion.cli import log, plan, run
+from companion.cli import campaign, log, plan, run
 from companion.errors import ConfigError, InfeasibleError
 
 
@@ -28,6 +28,7 @@ def build_parser() -> argparse.ArgumentParser:
     plan.add_parser(sub)
     run.add_parsers(sub)
     log.add_parsers(sub)
+    campaign.add_parser(sub)
     return p
 
 

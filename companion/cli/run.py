@@ -11,22 +11,18 @@ import argparse
 import contextlib
 import json
 import math
-import os
 import re
-import select
-import signal
-import subprocess
-import sys
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 from typing import Any
 
 from companion import scenario as scenario_mod
+from companion.cli.progress import flight_bar
 from companion.errors import ConfigError
+from companion.flights.process import fly_mode, loop_cpus
 from companion.log.report import report
 
 DEMO_SCENARIOS = ("paper-fig8", "saturating", "paper-lab")
-STARTUP_S = 30.0
 
 
 def add_parsers(sub: Any) -> None:
@@ -116,12 +112,19 @@ def fly(
         raise ConfigError(f"--out {out}: cannot create ({exc.strerror})") from None
     results: dict[str, Any] = {}
     side_by_side = len(cpus) > 1 and len(modes) > 1 and not realtime
+    duration_s = scenario_mod.load(scenario).duration_s
 
     def one(k: int, mode: str) -> dict[str, Any]:
-        if not quiet:
-            print(f"== {mode} ==" + (" (side by side, progress off)" if side_by_side else ""))
         cpu = cpus[k % len(cpus)] if cpus else None
-        return _fly_one(scenario, out, mode, realtime, quiet or side_by_side, signing_key, cpu)
+        with contextlib.ExitStack() as stack:
+            on_line = None
+            if not quiet:
+                position = k % len(cpus) if side_by_side else 0
+                on_line = stack.enter_context(flight_bar(mode, duration_s, position))
+            return fly_mode(
+                scenario, out, mode, realtime=realtime, signing_key=signing_key, cpu=cpu,
+                on_line=on_line,
+            )  # fmt: skip
 
     try:
         with ThreadPoolExecutor(len(cpus) if side_by_side else 1) as pool:
@@ -137,142 +140,6 @@ def fly(
     print(table(results))
     print(f"summary: {out / 'summary.json'}")
     return 0 if all(r.get("ok") for r in results.values()) else 1
-
-
-def loop_cpus() -> tuple[int, ...]:
-    """The CPUs lockstep flights run on, one flight per CPU (none: one CPU only).
-
-    In lockstep a flight's plant and companion take turns; waking a process on the other
-    vCPU of this kind of VM costs more than a step (2x end to end for a bare client,
-    docs/BENCHMARKS.md), so both go on one CPU. The recorder, forked by the companion,
-    moves itself to the other CPUs (log/writer.py).
-    """
-    if not hasattr(os, "sched_getaffinity"):
-        return ()
-    cpus = tuple(sorted(os.sched_getaffinity(0), reverse=True))
-    return cpus if len(cpus) > 1 else ()
-
-
-def loop_cpu() -> int | None:
-    """The CPU one lockstep flight's plant and companion share (the benches use it)."""
-    cpus = loop_cpus()
-    return cpus[0] if cpus else None
-
-
-def _pin(proc: subprocess.Popen[str], cpu: int | None) -> None:
-    """Pin a child to ``cpu`` (set from here: ``preexec_fn`` is unsafe with threads)."""
-    if cpu is not None:
-        with contextlib.suppress(OSError):  # it may have exited already
-            os.sched_setaffinity(proc.pid, {cpu})
-
-
-def _fly_one(
-    scenario: Path,
-    out: Path,
-    mode: str,
-    realtime: bool,
-    quiet: bool,
-    signing_key: str | None,
-    cpu: int | None = None,
-) -> dict[str, Any]:
-    """One mode: the plant, then the companion against it; the companion's result record."""
-    env = dict(os.environ, OPENBLAS_NUM_THREADS="1", PYTHONUNBUFFERED="1")
-    common = ["--realtime"] if realtime else []  # options both processes take
-    if signing_key:
-        common += ["--signing-key", signing_key]
-    plant = subprocess.Popen(
-        _plant_args(scenario, mode, common),
-        stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
-        text=True,
-        env=env,
-    )
-    _pin(plant, cpu)
-    result_file = out / f"{mode}.result.json"
-    result_file.unlink(missing_ok=True)
-    companion: subprocess.Popen[str] | None = None
-    try:
-        port = _plant_port(plant)
-        companion = subprocess.Popen(
-            _companion_args(scenario, out, mode, port, common),
-            stdout=subprocess.PIPE,
-            stderr=subprocess.STDOUT,
-            text=True,
-            env=env,
-        )
-        _pin(companion, cpu)
-        assert companion.stdout is not None
-        for line in companion.stdout:
-            if not quiet:
-                print("  " + line.rstrip(), flush=True)
-        rc = companion.wait()
-    except KeyboardInterrupt:
-        for proc in (companion, plant):
-            if proc is not None and proc.poll() is None:
-                proc.send_signal(signal.SIGINT)
-        _reap(companion, plant)
-        raise
-    finally:
-        if plant.poll() is None:
-            plant.terminate()
-        _reap(plant)
-    if rc != 0 or not result_file.exists():
-        return {"ok": False, "error": f"companion exited with {rc}"}
-    record = json.loads(result_file.read_text())
-    record["ok"] = True
-    return record
-
-
-def _plant_args(scenario: Path, mode: str, common: list[str]) -> list[str]:
-    """``qball-sitl`` on a free loopback port; ``nominal`` flies without the faults."""
-    args = [sys.executable, "-m", "sitl", "--listen", "udpin:127.0.0.1:0"]
-    args += ["--scenario", str(scenario), *common]
-    if mode == scenario_mod.Mode.NOMINAL.value:
-        args.append("--no-faults")
-    return args
-
-
-def _companion_args(
-    scenario: Path, out: Path, mode: str, plant_port: int, common: list[str]
-) -> list[str]:
-    """``qball-companion`` against the plant, recording ``DIR/<mode>.mcap``."""
-    return [
-        *(sys.executable, "-m", "companion.cli.companion"),
-        *("--plant", f"udpout:127.0.0.1:{plant_port}", "--gcs", "udpin:127.0.0.1:0"),
-        *("--scenario", str(scenario), "--mode", mode),
-        *("--result", str(out / f"{mode}.result.json"), "--record", str(out / f"{mode}.mcap")),
-        *common,
-    ]
-
-
-def _plant_port(plant: subprocess.Popen[str], startup_s: float = STARTUP_S) -> int:
-    """The port the plant bound, from the first line it prints, within ``startup_s``.
-
-    The wait is on the pipe (``select``), so a plant that hangs before printing cannot
-    hang the command; one that fails is stopped and its stderr becomes the error.
-    """
-    assert plant.stdout is not None
-    ready, _, _ = select.select([plant.stdout], [], [], startup_s)
-    line = plant.stdout.readline() if ready else ""
-    match = re.search(r"udpin:127\.0\.0\.1:(\d+)", line)
-    if match:
-        return int(match.group(1))
-    if plant.poll() is None:
-        plant.kill()
-    _, err = plant.communicate()
-    why = (line + (err or "")).strip() or f"no port printed within {startup_s:.0f} s"
-    raise ConfigError(f"the plant did not start: {why}")
-
-
-def _reap(*procs: subprocess.Popen[str] | None) -> None:
-    for proc in procs:
-        if proc is None:
-            continue
-        try:
-            proc.wait(timeout=10)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-            proc.wait()
 
 
 def _fmt(v: Any, spec: str) -> str:

@@ -10,8 +10,9 @@ from pathlib import Path
 
 import pytest
 
-from companion.cli.run import DEMO_SCENARIOS, _plant_port, table
+from companion.cli.run import DEMO_SCENARIOS, table
 from companion.errors import ConfigError
+from companion.flights.process import plant_port
 from companion.scenario import find, load, shipped_names
 
 
@@ -39,7 +40,7 @@ def _python(code: str) -> subprocess.Popen[str]:
 
 def test_the_port_comes_from_the_plants_first_line() -> None:
     proc = _python("print('qball-sitl: listening on udpin:127.0.0.1:45678', flush=True)")
-    assert _plant_port(proc, 30.0) == 45678
+    assert plant_port(proc, 30.0) == 45678
     proc.communicate(timeout=30)
 
 
@@ -47,7 +48,7 @@ def test_a_plant_that_prints_nothing_is_stopped_at_the_deadline() -> None:
     proc = _python("import time; time.sleep(60)")
     t0 = time.monotonic()
     with pytest.raises(ConfigError, match="no port printed within 1 s"):
-        _plant_port(proc, 1.0)
+        plant_port(proc, 1.0)
     assert time.monotonic() - t0 < 30.0  # generous: the point is that it returns
     assert proc.poll() is not None  # and the hung plant is gone
 
@@ -55,7 +56,7 @@ def test_a_plant_that_prints_nothing_is_stopped_at_the_deadline() -> None:
 def test_a_plant_that_fails_says_why() -> None:
     proc = _python("import sys; sys.exit('qball-sitl: error: bad scenario')")
     with pytest.raises(ConfigError, match="the plant did not start: qball-sitl: error: bad"):
-        _plant_port(proc, 30.0)
+        plant_port(proc, 30.0)
 
 
 def test_the_table_shows_a_flight_too_short_to_score_with_dashes() -> None:

@@ -1,0 +1,125 @@
+"""``qball-ftc campaign``: a Monte Carlo sweep of real flights (SPEC 7.1).
+
+Every combination of the campaign's axes is one lockstep flight of plant and companion
+over loopback UDP, on a local pool (default) or a Dask cluster (``--scheduler``). Rows go
+to ``DIR/results.csv`` as runs finish; runs already there with status ``ok`` are skipped
+(resume), failed ones are flown again. Then ``DIR/campaign.png`` and ``DIR/summary.md``.
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+from typing import Any
+
+from tqdm import tqdm
+
+from companion.errors import ConfigError
+from companion.flights import campaign as campaign_mod
+from companion.flights import campaign_plot, campaign_report, execute, results
+from companion.flights.process import loop_cpus
+
+
+def add_parser(sub: Any) -> None:
+    p = sub.add_parser(
+        "campaign",
+        help="a Monte Carlo sweep of real flights (local pool or a Dask cluster)",
+        description="Fly every combination of a campaign file's axes as a lockstep flight "
+        "over loopback UDP; DIR/results.csv (one row per run, resumable), DIR/campaign.png "
+        "and DIR/summary.md.",
+    )
+    p.add_argument("campaign", metavar="CAMPAIGN.toml")
+    p.add_argument("--out", required=True, metavar="DIR")
+    p.add_argument(
+        "--workers",
+        type=_positive,
+        default=None,
+        metavar="N",
+        help="flights at a time on this machine (default: one per CPU)",
+    )
+    p.add_argument(
+        "--scheduler",
+        metavar="ADDRESS",
+        help="fly on the Dask cluster whose scheduler is at ADDRESS (tcp://host:8786)",
+    )
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.set_defaults(run=_campaign)
+
+
+def _positive(text: str) -> int:
+    try:
+        n = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a whole number: {text!r}") from None
+    if n < 1:
+        raise argparse.ArgumentTypeError(f"must be at least 1, got {n}")
+    return n
+
+
+def _campaign(args: argparse.Namespace) -> int:
+    campaign = campaign_mod.load(args.campaign)
+    if args.scheduler and args.workers:
+        raise ConfigError("--workers is for the local pool; a cluster has its own workers")
+    runs = campaign_mod.expand(campaign)
+    out = Path(args.out)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise ConfigError(f"--out {out}: cannot create ({exc.strerror})") from None
+    done = results.read(out)
+    todo = [r for r in runs if done.get(r.run_id, {}).get("status") != "ok"]
+    print(
+        f"campaign {campaign.name}: {len(runs)} runs, {len(runs) - len(todo)} done already, "
+        f"{len(todo)} to fly" + (f" on {args.scheduler}" if args.scheduler else ""),
+        flush=True,
+    )
+    axes = tuple(a.path for a in campaign.axes)
+    by_id = {r.run_id: r for r in runs}
+    rows = dict(done)
+    ordered = [r.run_id for r in runs] + [k for k in done if k not in by_id]
+    bar = tqdm(total=len(todo), unit="run", desc="campaign", disable=args.quiet or None)
+    failed = 0
+
+    def on_done(outcome: execute.Outcome) -> None:
+        nonlocal failed
+        rows[outcome.run_id] = results.row(by_id[outcome.run_id], outcome)
+        results.write(out, [rows[k] for k in ordered if k in rows], axes)
+        if outcome.mcap is not None:
+            (out / "logs").mkdir(exist_ok=True)
+            (out / "logs" / f"{outcome.run_id}.mcap").write_bytes(outcome.mcap)
+        failed += not outcome.ok
+        if not outcome.ok:
+            bar.write(f"run {outcome.run_id} failed: {outcome.error}")
+        bar.set_postfix_str(f"{failed} failed")
+        bar.update()
+
+    tasks = [execute.Task(r.run_id, r.scenario_toml, r.mode, campaign.keep_logs) for r in todo]
+    try:
+        if args.scheduler:
+            execute.run_dask(tasks, args.scheduler, on_done)
+        else:
+            execute.run_local(tasks, args.workers or max(len(loop_cpus()), 1), on_done)
+    finally:
+        bar.close()
+    final = [rows[k] for k in ordered if k in rows]
+    results.write(out, final, axes)
+    _report(campaign, final, axes, out)
+    return 1 if any(r["status"] != "ok" for r in final) else 0
+
+
+def _report(
+    campaign: campaign_mod.Campaign, rows: list[results.Row], axes: tuple[str, ...], out: Path
+) -> None:
+    try:
+        limit = campaign_mod.hover_limit_loss(campaign.base)
+    except ConfigError:
+        limit = None
+    text = campaign_report.markdown(campaign.name, rows, limit)
+    (out / "summary.md").write_text(text, encoding="utf-8")
+    campaign_plot.plot(rows, axes, out / "campaign.png")
+    print(text)
+    for name in (results.RESULTS, "campaign.png", "summary.md"):
+        print(f"{name}: {out / name}")
+    n_failed = sum(r["status"] != "ok" for r in rows)
+    if n_failed:
+        print(f"{n_failed} runs failed: their errors are in {out / results.RESULTS}")

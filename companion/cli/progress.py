@@ -1,0 +1,57 @@
+"""Progress of flights as tqdm bars: one per mode flown, in simulated seconds, with the
+speed-up over real time; the companion's other lines (events) print above the bars.
+
+Bars go to stderr and only to a terminal (tqdm's ``disable=None``); the event lines are
+printed either way, so a log of the command keeps what happened.
+"""
+
+from __future__ import annotations
+
+import re
+import sys
+import threading
+import time
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
+
+from tqdm import tqdm
+
+PROGRESS_LINE = re.compile(r"t=\s*([-\d.]+)/([\d.]+) s")
+DONE_LINE = "qball-companion: done:"
+LOCK = threading.Lock()  # bars of flights flown side by side, from their threads
+
+
+@contextmanager
+def flight_bar(label: str, duration_s: float, position: int = 0) -> Iterator[Callable[[str], None]]:
+    """A bar for one flight; yields the function that takes each line the companion prints."""
+    bar = tqdm(
+        total=round(duration_s, 3),
+        desc=f"{label:<11}",
+        unit="sim s",
+        position=position,
+        leave=True,
+        disable=None,
+        file=sys.stderr,
+        bar_format="{desc} {bar} {n:.0f}/{total:.0f} sim s [{elapsed}<{remaining}{postfix}]",
+    )
+    t0 = time.monotonic()
+
+    def on_line(line: str) -> None:
+        match = PROGRESS_LINE.search(line)
+        with LOCK:
+            if match is None:
+                tqdm.write(f"  [{label}] {line}")
+                if DONE_LINE in line:  # the last progress line is a second short of the end
+                    bar.update(bar.total - bar.n)
+                return
+            t_s = float(match.group(1))
+            bar.update(max(t_s - bar.n, 0.0))
+            wall_s = time.monotonic() - t0
+            if wall_s > 0:
+                bar.set_postfix_str(f"{t_s / wall_s:.1f}x real time", refresh=True)
+
+    try:
+        yield on_line
+    finally:
+        with LOCK:
+            bar.close()

@@ -1,0 +1,156 @@
+"""A campaign file expands into runs (pure), and rows are read back the way they were
+written; the report's tables from hand-made rows."""
+
+from __future__ import annotations
+
+import tomllib
+from pathlib import Path
+
+import pytest
+
+from companion.errors import ConfigError
+from companion.flights import campaign_report, results
+from companion.flights.campaign import Run, expand, hover_limit_loss, load, set_path
+from companion.flights.execute import Outcome
+
+BASE = """name = "b"
+duration_s = 6.0
+seed = 1
+[vehicle]
+mass_kg = 1.4
+[[faults]]
+motor = 2
+loss = 0.3
+at_s = 3.0
+[companion]
+mode = "ftc"
+"""
+
+
+def write(tmp_path: Path, axes: str, extra: str = "") -> Path:
+    (tmp_path / "base.toml").write_text(BASE)
+    path = tmp_path / "c.toml"
+    path.write_text(f'base = "base.toml"\n{extra}[axes]\n{axes}')
+    return path
+
+
+def test_every_combination_is_one_run_the_last_axis_fastest(tmp_path: Path) -> None:
+    c = load(write(tmp_path, '"faults.0.motor" = [1, 3]\n"companion.mode" = ["ftc", "passive"]\n'))
+    runs = expand(c)
+    assert [(r.values["faults.0.motor"], r.mode) for r in runs] == [
+        (1, "ftc"), (1, "passive"), (3, "ftc"), (3, "passive"),
+    ]  # fmt: skip
+    data = tomllib.loads(runs[2].scenario_toml)
+    assert data["faults"][0] == {"motor": 3, "loss": 0.3, "at_s": 3.0}
+    assert data["companion"]["mode"] == "ftc" and data["vehicle"]["mass_kg"] == 1.4
+    assert len({r.run_id for r in runs}) == 4
+
+
+def test_a_run_keeps_its_id_whatever_the_order_of_the_axes(tmp_path: Path) -> None:
+    a = expand(load(write(tmp_path, '"faults.0.loss" = [0.2, 0.4]\nseed = [1, 2]\n')))
+    b = expand(load(write(tmp_path, 'seed = [2, 1]\n"faults.0.loss" = [0.4, 0.2]\n')))
+    assert {r.run_id for r in a} == {r.run_id for r in b}
+    c = expand(load(write(tmp_path, '"faults.0.loss" = [0.2, 0.4]\nseed = [1, 3]\n')))
+    assert len({r.run_id for r in a} & {r.run_id for r in c}) == 2  # seed 1 only
+
+
+def test_a_table_that_is_missing_is_made_an_array_entry_is_not() -> None:
+    s: dict[str, object] = {"faults": [{"motor": 1}]}
+    set_path(s, "companion.fdd.threshold", 0.1)
+    assert s["companion"] == {"fdd": {"threshold": 0.1}}
+    with pytest.raises(ConfigError, match=r"the base has no faults.1 \(1 entries\)"):
+        set_path(s, "faults.1.motor", 2)
+    with pytest.raises(ConfigError, match=r"faults\.0\.motor is a value, not a table"):
+        set_path(s, "faults.0.motor.x", 2)
+
+
+@pytest.mark.parametrize(
+    ("text", "error"),
+    [
+        ('[axes]\n"faults.3.loss" = [0.1]\n', "the base has no faults.3"),
+        ("[axes]\nseed = []\n", "must be a non-empty list"),
+        ("[axes]\nseed = 3\n", "must be a non-empty list"),
+        ('colour = "red"\n', "unknown field 'colour'"),
+        ('keep_logs = "yes"\n', "keep_logs must be true or false"),
+    ],
+)
+def test_a_bad_campaign_file_is_one_line_naming_the_problem(
+    tmp_path: Path, text: str, error: str
+) -> None:
+    (tmp_path / "base.toml").write_text(BASE)
+    path = tmp_path / "c.toml"
+    path.write_text('base = "base.toml"\n' + text)
+    with pytest.raises(ConfigError, match=error) as info:
+        load(path)
+    assert "\n" not in str(info.value) and str(path) in str(info.value)
+
+
+def test_a_missing_base_is_named(tmp_path: Path) -> None:
+    path = tmp_path / "c.toml"
+    path.write_text('base = "nowhere.toml"\n')
+    with pytest.raises(ConfigError, match=r"base .*nowhere.toml: cannot read"):
+        load(path)
+
+
+def test_hover_is_impossible_past_the_limit_loss(tmp_path: Path) -> None:
+    c = load(write(tmp_path, '"faults.0.loss" = [0.42, 0.44]\n'))
+    limit = hover_limit_loss(c.base)
+    assert 0.42 < limit < 0.44  # 1.4 kg: mg/4K is 0.0286 of the 0.05 range
+    assert [r.hover_possible for r in expand(c)] == [True, False]
+
+
+SUMMARY = {
+    "mission_time_s": 2.5,
+    "goal_reached": True,
+    "final_error_m": float("nan"),
+    "peak_pwm": [0.03, 0.05, 0.03, 0.03],
+    "saturated_after_tr_s": [0.0, 0.25, 0.0, 0.0],
+    "fault_true": [{"motor": 2, "loss": 0.3, "at_s": 3.0}],
+    "detected_at_s": 3.1,
+    "diagnosed_motor": 2,
+    "loss_estimate": 0.29,
+    "crashed": False,
+    "t_frep_s": None,
+}
+
+
+def test_a_row_holds_the_summary_flat_and_reads_back(tmp_path: Path) -> None:
+    run, other = expand(load(write(tmp_path, '"faults.0.loss" = [0.3, 0.4]\n')))
+    r = results.row(run, Outcome(run.run_id, True, None, 2.0, SUMMARY))
+    assert r["peak_pwm_2"] == "0.05" and r["saturated_after_tr_s_2"] == "0.25"
+    assert r["final_error_m"] == "" and r["t_frep_s"] == "" and r["faults.0.loss"] == "0.3"
+    failed = results.row(other, Outcome(other.run_id, False, "the plant did not start", 0.5, None))
+    results.write(tmp_path, [r, failed], ("faults.0.loss",))
+    back = results.read(tmp_path)
+    assert back[run.run_id] == r
+    assert back[other.run_id]["error"] == "the plant did not start"
+    assert back[other.run_id]["status"] == "failed" and back[other.run_id]["peak_pwm_2"] == ""
+    assert list(back[run.run_id])[:3] == ["run_id", "faults.0.loss", "mode"]
+
+
+def _row(run: Run, mode: str, motor: int, loss: float, sat: float, goal: bool) -> results.Row:
+    """A row as a sweep over motor x loss at onset 3 s would write it."""
+    s = dict(SUMMARY, goal_reached=goal, fault_true=[{"motor": motor, "loss": loss, "at_s": 3.0}])
+    s["saturated_after_tr_s"] = [sat if m == motor else 0.0 for m in range(1, 5)]
+    s["diagnosed_motor"] = motor
+    r = results.row(run, Outcome(run.run_id, True, None, 1.0, s))
+    axes = {"faults.0.motor": str(motor), "faults.0.loss": str(loss), "faults.0.at_s": "3.0"}
+    return {**r, **axes, "mode": mode}
+
+
+def test_the_report_counts_per_mode_and_draws_the_grid(tmp_path: Path) -> None:
+    run = expand(load(write(tmp_path, '"faults.0.motor" = [1]\n')))[0]
+    rows = [
+        _row(run, "ftc", 1, 0.2, 0.0, True),
+        _row(run, "ftc", 1, 0.4, 0.5, False),
+        _row(run, "ftc+replan", 1, 0.2, 0.0, True),
+        _row(run, "ftc+replan", 1, 0.4, 0.3, True),
+    ]
+    table = campaign_report.summary_table(rows)
+    ftc = next(line for line in table.splitlines() if line.startswith("| ftc |"))
+    assert ftc.split("|")[4].strip() == "1"  # goal reached once of two
+    assert ftc.split("|")[11].strip() == "1/2"  # the damaged motor saturated once
+    grid = campaign_report.grid(rows)
+    assert grid is not None
+    assert "ftc\n  onset  3.000 s  .X" in grid and "ftc+replan\n  onset  3.000 s  .s" in grid
+    assert campaign_report.grid([*rows, rows[0]]) is None  # two runs in a cell: no grid
