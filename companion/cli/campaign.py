@@ -110,13 +110,17 @@ def _campaign(args: argparse.Namespace) -> int:
 def _report(
     campaign: campaign_mod.Campaign, rows: list[results.Row], axes: tuple[str, ...], out: Path
 ) -> None:
+    limit: float | None
+    plan_limit: float | None
     try:
         limit = campaign_mod.hover_limit_loss(campaign.base)
-    except ConfigError:
-        limit = None
-    text = campaign_report.markdown(campaign.name, rows, limit)
+        rho = campaign.base.get("mission", {}).get("rho", 1.0)
+        plan_limit = campaign_mod.hover_limit_loss(campaign.base, float(rho))
+    except (ConfigError, TypeError, ValueError, AttributeError):
+        limit = plan_limit = None  # a base the flights will refuse; the rows say why
+    text = campaign_report.markdown(campaign.name, rows, limit, plan_limit)
     (out / "summary.md").write_text(text, encoding="utf-8")
-    campaign_plot.plot(rows, axes, out / "campaign.png")
+    campaign_plot.plot(rows, axes, out / "campaign.png", limit)
     print(text)
     for name in (results.RESULTS, "campaign.png", "summary.md"):
         print(f"{name}: {out / name}")

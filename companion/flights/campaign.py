@@ -71,12 +71,12 @@ def load(path: str | Path) -> Campaign:
     except tomllib.TOMLDecodeError as exc:
         raise ConfigError(f"campaign {path}: not valid TOML ({exc})") from None
     try:
-        return parse(data, path.parent)
+        return parse(data, path.parent, path.stem)
     except ConfigError as exc:
         raise ConfigError(f"campaign {path}: {exc}") from None
 
 
-def parse(data: dict[str, Any], folder: Path) -> Campaign:
+def parse(data: dict[str, Any], folder: Path, default_name: str = "campaign") -> Campaign:
     for key in data:
         if key not in FIELDS:
             raise ConfigError(f"unknown field '{key}' (known: {', '.join(FIELDS)})")
@@ -102,7 +102,7 @@ def parse(data: dict[str, Any], folder: Path) -> Campaign:
             raise ConfigError(f"axes.'{name}' must be a non-empty list of values")
         set_path(copy.deepcopy(base), name, values[0])  # a bad path stops here, not mid-run
         axes.append(Axis(name, tuple(values)))
-    name = data.get("name", Path(base_path).stem)
+    name = data.get("name", default_name)
     if not isinstance(name, str):
         raise ConfigError(f"name must be a string, got {name!r}")
     return Campaign(name, base_path, base, tuple(axes), keep_logs)
@@ -162,7 +162,9 @@ def hover_possible(scenario: dict[str, Any]) -> bool:
     return all((1.0 - w) * vehicle.pwm_max_norm > vehicle.hover_pwm_norm for w in losses.values())
 
 
-def hover_limit_loss(scenario: dict[str, Any]) -> float:
-    """The loss of one motor beyond which the vehicle cannot hover: ``1 - (mg/4K)/pwm_max``."""
+def hover_limit_loss(scenario: dict[str, Any], rho: float = 1.0) -> float:
+    """The loss of one motor beyond which ``rho`` of its range is less than hover needs:
+    ``1 - (mg/4K)/(rho pwm_max)``; with ``rho`` 1 the vehicle cannot hover at all, with the
+    mission's rho of Section 3.4 the post-fault bounds (30) leave no plan."""
     vehicle = ModelParams.from_table(scenario.get("vehicle", {}), "vehicle")
-    return 1.0 - vehicle.hover_pwm_norm / vehicle.pwm_max_norm
+    return 1.0 - vehicle.hover_pwm_norm / (rho * vehicle.pwm_max_norm)

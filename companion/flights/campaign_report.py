@@ -168,12 +168,21 @@ def grid(rows: list[Row]) -> str | None:
     return "\n".join(out)
 
 
-def markdown(name: str, rows: list[Row], hover_limit: float | None) -> str:
+def markdown(
+    name: str, rows: list[Row], hover_limit: float | None, plan_limit: float | None = None
+) -> str:
+    """``summary.md``: the table, the limits of the vehicle, and the per-case grid."""
     parts = [f"# Campaign {name}", "", f"{len(rows)} runs.", "", summary_table(rows), ""]
     if hover_limit is not None:
         parts += [
             f"Hover is impossible once one motor loses more than w = {hover_limit:.3f} of its "
             "effectiveness on this vehicle (its whole range is less than hover needs).",
+            "",
+        ]
+    if plan_limit is not None and hover_limit is not None and plan_limit < hover_limit:
+        parts += [
+            f"Beyond w = {plan_limit:.3f} the post-fault bounds (30) with the mission's rho "
+            "leave the damaged motor less than hover needs: no plan is feasible.",
             "",
         ]
     g = grid(rows)
