@@ -58,6 +58,9 @@ def main(argv: list[str] | None = None) -> int:
         kind = "infeasible" if isinstance(exc, InfeasibleError) else "error"
         print(f"qball-ftc {args.command}: {kind}: {exc}", file=sys.stderr)
         return 2 if kind == "error" else 1
+    except KeyboardInterrupt:  # the children got it too, and have stopped
+        print(f"qball-ftc {args.command}: interrupted", file=sys.stderr)
+        return 130
 
 
 if __name__ == "__main__":

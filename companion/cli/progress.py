@@ -13,45 +13,56 @@ import threading
 import time
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
+from typing import TextIO
 
 from tqdm import tqdm
 
 PROGRESS_LINE = re.compile(r"t=\s*([-\d.]+)/([\d.]+) s")
 DONE_LINE = "qball-companion: done:"
-LOCK = threading.Lock()  # bars of flights flown side by side, from their threads
+BAR_FORMAT = "{desc} {bar} {n:.0f}/{total:.0f} sim s [{elapsed}<{remaining}{postfix}]"
 
 
-@contextmanager
-def flight_bar(label: str, duration_s: float, position: int = 0) -> Iterator[Callable[[str], None]]:
-    """A bar for one flight; yields the function that takes each line the companion prints."""
-    bar = tqdm(
-        total=round(duration_s, 3),
-        desc=f"{label:<11}",
-        unit="sim s",
-        position=position,
-        leave=True,
-        disable=None,
-        file=sys.stderr,
-        bar_format="{desc} {bar} {n:.0f}/{total:.0f} sim s [{elapsed}<{remaining}{postfix}]",
-    )
-    t0 = time.monotonic()
+class FlightBars:
+    """The bars of the flights one command flies, side by side or in turn."""
 
-    def on_line(line: str) -> None:
-        match = PROGRESS_LINE.search(line)
-        with LOCK:
-            if match is None:
-                tqdm.write(f"  [{label}] {line}")
-                if DONE_LINE in line:  # the last progress line is a second short of the end
-                    bar.update(bar.total - bar.n)
-                return
-            t_s = float(match.group(1))
-            bar.update(max(t_s - bar.n, 0.0))
-            wall_s = time.monotonic() - t0
-            if wall_s > 0:
-                bar.set_postfix_str(f"{t_s / wall_s:.1f}x real time", refresh=True)
+    def __init__(self, file: TextIO | None = None, disable: bool | None = None) -> None:
+        self._file = file
+        self._disable = disable  # None: shown on a terminal only
+        self._lock = threading.Lock()  # flights flown side by side report from their threads
 
-    try:
-        yield on_line
-    finally:
-        with LOCK:
-            bar.close()
+    @contextmanager
+    def bar(
+        self, label: str, duration_s: float, position: int = 0
+    ) -> Iterator[Callable[[str], None]]:
+        """A bar for one flight; yields the function that takes each line the companion
+        prints."""
+        bar = tqdm(
+            total=round(duration_s, 3),
+            desc=f"{label:<11}",
+            position=position,
+            leave=True,
+            disable=self._disable,
+            file=self._file or sys.stderr,
+            bar_format=BAR_FORMAT,
+        )
+        t0 = time.monotonic()
+
+        def on_line(line: str) -> None:
+            match = PROGRESS_LINE.search(line)
+            with self._lock:
+                if match is None:
+                    tqdm.write(f"  [{label}] {line}")
+                    if DONE_LINE in line:  # the last progress line is a second short of the end
+                        bar.update(bar.total - bar.n)
+                    return
+                t_s = float(match.group(1))
+                bar.update(max(t_s - bar.n, 0.0))
+                wall_s = time.monotonic() - t0
+                if wall_s > 0:
+                    bar.set_postfix_str(f"{t_s / wall_s:.1f}x real time", refresh=True)
+
+        try:
+            yield on_line
+        finally:
+            with self._lock:
+                bar.close()

@@ -11,13 +11,14 @@ import argparse
 import contextlib
 import json
 import math
+import queue
 import re
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 from typing import Any
 
 from companion import scenario as scenario_mod
-from companion.cli.progress import flight_bar
+from companion.cli.progress import FlightBars
 from companion.errors import ConfigError
 from companion.flights.process import fly_mode, loop_cpus
 from companion.log.report import report
@@ -114,27 +115,36 @@ def fly(
     side_by_side = len(cpus) > 1 and len(modes) > 1 and not realtime
     duration_s = scenario_mod.load(scenario).duration_s
 
-    def one(k: int, mode: str) -> dict[str, Any]:
-        cpu = cpus[k % len(cpus)] if cpus else None
-        with contextlib.ExitStack() as stack:
-            on_line = None
-            if not quiet:
-                position = k % len(cpus) if side_by_side else 0
-                on_line = stack.enter_context(flight_bar(mode, duration_s, position))
-            return fly_mode(
-                scenario, out, mode, realtime=realtime, signing_key=signing_key, cpu=cpu,
-                on_line=on_line,
-            )  # fmt: skip
+    # A slot is a CPU (None: unpinned) and a bar's line; a flight takes a free one.
+    slots: queue.Queue[tuple[int | None, int]] = queue.Queue()
+    for k in range(len(cpus) if side_by_side else 1):
+        slots.put((cpus[k] if cpus else None, k))
+    bars = FlightBars()
 
+    def one(mode: str) -> dict[str, Any]:
+        cpu, position = slots.get()
+        try:
+            with contextlib.ExitStack() as stack:
+                on_line = None
+                if not quiet:
+                    on_line = stack.enter_context(bars.bar(mode, duration_s, position))
+                return fly_mode(
+                    scenario, out, mode, realtime=realtime, signing_key=signing_key, cpu=cpu,
+                    on_line=on_line,
+                )  # fmt: skip
+        finally:
+            slots.put((cpu, position))
+
+    pool = ThreadPoolExecutor(slots.qsize())
     try:
-        with ThreadPoolExecutor(len(cpus) if side_by_side else 1) as pool:
-            flights = [pool.submit(one, k, mode) for k, mode in enumerate(modes)]
-            for mode, flight in zip(modes, flights, strict=True):
-                results[mode] = flight.result()
-                if results[mode].get("ok"):
-                    report(out / f"{mode}.mcap", out)  # pyplot: in this thread only
-                (out / "summary.json").write_text(json.dumps(results, indent=2) + "\n")
+        flights = [pool.submit(one, mode) for mode in modes]
+        for mode, flight in zip(modes, flights, strict=True):
+            results[mode] = flight.result()
+            if results[mode].get("ok"):
+                report(out / f"{mode}.mcap", out)  # pyplot: in this thread only
+            (out / "summary.json").write_text(json.dumps(results, indent=2) + "\n")
     finally:
+        pool.shutdown(wait=True, cancel_futures=True)  # Ctrl-C: modes not started never fly
         if created and not any(out.iterdir()):  # nothing flew: leave nothing behind
             out.rmdir()
     print(table(results))

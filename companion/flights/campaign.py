@@ -9,16 +9,19 @@ keep_logs = false                      # keep each run's MCAP in DIR/logs/
 seed = [1, 2, 3]
 ```
 
-Expansion is pure: each run is the base with its axis values set, written back as TOML;
-its id is a hash of that text, so a run is found again (and skipped) whatever order the
-axes come in, and a changed base or value makes a new run.
+Expansion is pure: each run is the base with its axis values set, checked as the
+companion reads a scenario (SPEC 7.2) and written back as TOML; its id is a hash of the
+scenario's content, so a run is found again (and skipped) whatever order the axes come
+in, and a changed base or value makes a new run.
 """
 
 from __future__ import annotations
 
 import copy
+import dataclasses
 import hashlib
 import itertools
+import json
 import tomllib
 from dataclasses import dataclass
 from pathlib import Path
@@ -26,12 +29,13 @@ from typing import Any
 
 import tomli_w
 
+from companion import scenario as scenario_mod
 from companion.errors import ConfigError
 from companion.model import ModelParams
 
 FIELDS = ("name", "base", "keep_logs", "axes")
 MODE_AXIS = "companion.mode"
-DEFAULT_MODE = "nominal"  # a scenario without [companion] mode (SPEC 7.2)
+NOMINAL = scenario_mod.Mode.NOMINAL.value  # flown without the faults
 
 
 @dataclass(frozen=True)
@@ -47,18 +51,18 @@ class Campaign:
     base: dict[str, Any]  # the base scenario as read
     axes: tuple[Axis, ...]
     keep_logs: bool = False
+    runs: tuple[Run, ...] = ()  # every combination, checked (expand)
 
 
 @dataclass(frozen=True)
 class Run:
     """One combination of axis values: a scenario to fly in one mode."""
 
-    index: int  # its place in the expansion (the order of the results)
     run_id: str
     values: dict[str, Any]  # axis path -> value
     scenario_toml: str
     mode: str
-    hover_possible: bool  # every damaged motor can still hold hover (its range > hover)
+    hover_possible: bool  # every motor the flight damages can still hold hover
 
 
 def load(path: str | Path) -> Campaign:
@@ -100,12 +104,16 @@ def parse(data: dict[str, Any], folder: Path, default_name: str = "campaign") ->
     for name, values in table.items():
         if not isinstance(values, list) or not values:
             raise ConfigError(f"axes.'{name}' must be a non-empty list of values")
+        twice = [v for k, v in enumerate(values) if v in values[:k]]
+        if twice:
+            raise ConfigError(f"axes.'{name}' lists {twice[0]!r} twice")
         set_path(copy.deepcopy(base), name, values[0])  # a bad path stops here, not mid-run
         axes.append(Axis(name, tuple(values)))
     name = data.get("name", default_name)
     if not isinstance(name, str):
         raise ConfigError(f"name must be a string, got {name!r}")
-    return Campaign(name, base_path, base, tuple(axes), keep_logs)
+    campaign = Campaign(name, base_path, base, tuple(axes), keep_logs)
+    return dataclasses.replace(campaign, runs=tuple(expand(campaign)))
 
 
 def set_path(scenario: dict[str, Any], path: str, value: Any) -> None:
@@ -126,6 +134,8 @@ def set_path(scenario: dict[str, Any], path: str, value: Any) -> None:
         elif isinstance(node, dict):
             if last:
                 node[part] = value
+            elif part not in node and parts[k + 1].isdigit():
+                raise ConfigError(f"axes.'{path}': the base has no {where} array")
             else:
                 node = node.setdefault(part, {})
         else:
@@ -133,19 +143,35 @@ def set_path(scenario: dict[str, Any], path: str, value: Any) -> None:
 
 
 def expand(campaign: Campaign) -> list[Run]:
-    """Every combination of the axes, in the order of the file (the last axis varies fastest)."""
+    """Every combination of the axes, in the order of the file (the last axis varies
+    fastest). A combination the companion would refuse stops the whole campaign here, in
+    one line naming it; what only the plant checks (the faults) fails in its run."""
     names = [a.path for a in campaign.axes]
-    runs = []
-    for index, combo in enumerate(itertools.product(*(a.values for a in campaign.axes))):
+    runs: list[Run] = []
+    seen: dict[str, dict[str, Any]] = {}
+    for combo in itertools.product(*(a.values for a in campaign.axes)):
         scenario = copy.deepcopy(campaign.base)
         values = dict(zip(names, combo, strict=True))
         for name, value in values.items():
             set_path(scenario, name, value)
-        text = tomli_w.dumps(scenario)
-        mode = scenario.get("companion", {}).get("mode", DEFAULT_MODE)
-        run_id = hashlib.sha256(f"{mode}\n{text}".encode()).hexdigest()[:12]
-        runs.append(Run(index, run_id, values, text, str(mode), hover_possible(scenario)))
+        try:
+            mode = scenario_mod.parse(scenario).mode.value
+        except ConfigError as exc:
+            raise ConfigError(f"the run {_label(values)}: {exc}") from None
+        canonical = json.dumps([mode, scenario], sort_keys=True, default=str)
+        run_id = hashlib.sha256(canonical.encode()).hexdigest()[:12]
+        if run_id in seen:
+            raise ConfigError(
+                f"the runs {_label(seen[run_id])} and {_label(values)} are the same flight"
+            )
+        seen[run_id] = values
+        possible = mode == NOMINAL or hover_possible(scenario)
+        runs.append(Run(run_id, values, tomli_w.dumps(scenario), mode, possible))
     return runs
+
+
+def _label(values: dict[str, Any]) -> str:
+    return ", ".join(f"{k}={v!r}" for k, v in values.items()) or "(the base)"
 
 
 def hover_possible(scenario: dict[str, Any]) -> bool:
@@ -168,3 +194,16 @@ def hover_limit_loss(scenario: dict[str, Any], rho: float = 1.0) -> float:
     mission's rho of Section 3.4 the post-fault bounds (30) leave no plan."""
     vehicle = ModelParams.from_table(scenario.get("vehicle", {}), "vehicle")
     return 1.0 - vehicle.hover_pwm_norm / (rho * vehicle.pwm_max_norm)
+
+
+def limits(campaign: Campaign) -> tuple[float | None, float | None]:
+    """The vehicle's two limit losses (hover at all; hover within the mission's rho), or
+    None where an axis changes the vehicle or rho (then there is no one limit)."""
+    swept = any(a.path.startswith("vehicle.") or a.path == "mission.rho" for a in campaign.axes)
+    try:
+        rho = scenario_mod.parse(campaign.base).mission.rho
+        if swept:
+            return None, None
+        return hover_limit_loss(campaign.base), hover_limit_loss(campaign.base, rho)
+    except ConfigError:
+        return None, None  # a base the companion refuses; expand has said so

@@ -45,6 +45,11 @@ def plot(
     return path
 
 
+def _legend(ax: Axes) -> None:
+    if ax.get_legend_handles_labels()[0]:  # nothing drawn (every run failed): no legend
+        ax.legend(fontsize=8)
+
+
 def _hover_limit(ax: Axes, hover_limit: float | None) -> None:
     if hover_limit is not None:
         ax.axvline(hover_limit, color="grey", ls=":", lw=1.2, label="hover impossible beyond")
@@ -68,7 +73,7 @@ def _per_motor(
     ax.set_ylabel(label)
     ax.set_title(f"{label} (runs with a fault, every mode)", fontsize=9)
     ax.grid(alpha=0.3)
-    ax.legend(fontsize=8)
+    _legend(ax)
 
 
 def _bars(ax: Axes, modes: list[str], series: dict[str, list[int]], ylabel: str) -> None:
@@ -82,7 +87,7 @@ def _bars(ax: Axes, modes: list[str], series: dict[str, list[int]], ylabel: str)
     ax.set_xticks(range(len(modes)), modes)
     ax.set_ylabel(ylabel)
     ax.grid(alpha=0.3, axis="y")
-    ax.legend(fontsize=8)
+    _legend(ax)
 
 
 def _false_alarms(ax: Axes, flights: list[Flight], modes: list[str]) -> None:
@@ -118,7 +123,7 @@ def _goals(ax: Axes, flights: list[Flight], modes: list[str], hover_limit: float
     ax.set_ylabel("share of the runs")
     ax.set_title("goal reached and crashes against the loss, per mode", fontsize=9)
     ax.grid(alpha=0.3)
-    ax.legend(fontsize=8)
+    _legend(ax)
 
 
 def _saturation(ax: Axes, flights: list[Flight], modes: list[str]) -> None:
@@ -147,7 +152,7 @@ def _mission_pairs(ax: Axes, rows: list[Row], axes: tuple[str, ...]) -> None:
         lo = min(min(p) for p in shown)
         hi = max(max(p) for p in shown)
         ax.plot([lo, hi], [lo, hi], "k--", lw=0.8, label="equal")
-        ax.legend(fontsize=8)
+        _legend(ax)
     only_ftc = sum(a is not None and b is None for a, b in both)
     only_rep = sum(a is None and b is not None for a, b in both)
     ax.set_xlabel("mission time, ftc [s]")

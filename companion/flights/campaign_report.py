@@ -17,6 +17,7 @@ import json
 import statistics
 from collections import defaultdict
 from dataclasses import dataclass
+from pathlib import Path
 
 from companion.flights.results import Row
 
@@ -169,10 +170,15 @@ def grid(rows: list[Row]) -> str | None:
 
 
 def markdown(
-    name: str, rows: list[Row], hover_limit: float | None, plan_limit: float | None = None
+    name: str,
+    rows: list[Row],
+    hover_limit: float | None,
+    plan_limit: float | None = None,
+    base: Path | None = None,
 ) -> str:
     """``summary.md``: the table, the limits of the vehicle, and the per-case grid."""
-    parts = [f"# Campaign {name}", "", f"{len(rows)} runs.", "", summary_table(rows), ""]
+    on = f" on `{base}`" if base is not None else ""
+    parts = [f"# Campaign {name}", "", f"{len(rows)} runs{on}.", "", summary_table(rows), ""]
     if hover_limit is not None:
         parts += [
             f"Hover is impossible once one motor loses more than w = {hover_limit:.3f} of its "

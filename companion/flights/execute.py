@@ -52,8 +52,9 @@ def fly_task(task: Task, cpu: int | None = None) -> Outcome:
         except ConfigError as exc:  # the plant refused the scenario or did not start
             record = {"ok": False, "error": str(exc)}
         except Exception as exc:  # a run's bug is its own row, not the campaign's end
-            last = traceback.format_exception_only(exc)[-1].strip()
-            record = {"ok": False, "error": f"{type(exc).__name__}: {last}"}
+            record = {"ok": False, "error": traceback.format_exception_only(exc)[-1].strip()}
+        if record.get("interrupted"):  # stopped by a signal: a partial flight is no result
+            record = {"ok": False, "error": "interrupted"}
         ok = bool(record.pop("ok"))
         error = str(record.get("error", "")).replace(str(scenario), f"run {task.run_id}")
         log = folder / f"{task.mode}.mcap"
@@ -70,7 +71,10 @@ def fly_task(task: Task, cpu: int | None = None) -> Outcome:
 
 def run_local(tasks: Iterable[Task], workers: int, on_done: Callable[[Outcome], None]) -> None:
     """``workers`` flights at a time on this machine. With no more workers than CPUs each
-    holds one CPU, its plant and companion pinned to it (as ``qball-ftc run`` does)."""
+    holds one CPU, its plant and companion pinned to it (as ``qball-ftc run`` does).
+
+    On Ctrl-C the runs not started are dropped, the ones in the air end (they got the
+    signal too, from a terminal) and are reported, then the interrupt goes on."""
     cpus = loop_cpus()
     slots: queue.Queue[int | None] = queue.Queue()
     for k in range(workers):
@@ -83,33 +87,50 @@ def run_local(tasks: Iterable[Task], workers: int, on_done: Callable[[Outcome], 
         finally:
             slots.put(cpu)
 
-    with ThreadPoolExecutor(workers) as pool:
-        for future in as_completed([pool.submit(one, t) for t in tasks]):
+    pool = ThreadPoolExecutor(workers)
+    futures = [pool.submit(one, t) for t in tasks]
+    try:
+        for future in as_completed(futures):
             on_done(future.result())
+    except KeyboardInterrupt:
+        pool.shutdown(wait=True, cancel_futures=True)
+        for future in futures:
+            if future.done() and not future.cancelled():
+                on_done(future.result())  # a second report of one done: the row is the same
+        raise
+    finally:
+        pool.shutdown(wait=True)
 
 
-def run_dask(tasks: Iterable[Task], address: str, on_done: Callable[[Outcome], None]) -> None:
-    """Every run as a task on the Dask scheduler at ``address`` (``tcp://host:8786``); each
-    worker thread flies one run at a time."""
+def connect(address: str) -> Any:
+    """A Dask distributed client of the scheduler at ``address`` (``tcp://host:8786``)."""
     try:
         from distributed import Client
-        from distributed import as_completed as dask_completed
     except ImportError:
         raise ConfigError(
             "--scheduler needs Dask distributed: pip install 'qball-ftc[cluster]'"
         ) from None
     try:
-        client = Client(address, timeout="20s")
-    except (OSError, TimeoutError) as exc:
+        return Client(address, timeout="20s")
+    except (OSError, TimeoutError, ValueError) as exc:
         raise ConfigError(f"--scheduler {address}: cannot connect ({exc})") from None
-    with client:
-        futures = {client.submit(fly_task, t, key=f"qball-run-{t.run_id}"): t for t in tasks}
+
+
+def run_dask(client: Any, tasks: Iterable[Task], on_done: Callable[[Outcome], None]) -> None:
+    """Every run as a task on the cluster; each worker thread flies one run at a time.
+    On Ctrl-C the runs not finished are cancelled on the cluster."""
+    from distributed import as_completed as dask_completed
+
+    futures = {client.submit(fly_task, t, key=f"qball-run-{t.run_id}"): t for t in tasks}
+    try:
         for future in dask_completed(futures):
             task = futures[future]
             try:
                 outcome = future.result()
             except Exception as exc:  # the worker died or could not run it
-                outcome = Outcome(
-                    task.run_id, False, f"dask: {type(exc).__name__}: {exc}", 0.0, None
-                )
+                why = f"dask: {traceback.format_exception_only(exc)[-1].strip()}"
+                outcome = Outcome(task.run_id, False, why, 0.0, None)
             on_done(outcome)
+    except KeyboardInterrupt:
+        client.cancel(list(futures))
+        raise

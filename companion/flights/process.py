@@ -24,6 +24,8 @@ from companion.errors import ConfigError
 
 STARTUP_S = 30.0
 ERROR_LINES = 3  # the companion's last lines that explain a failed flight
+PROGRESS_PREFIX = "qball-companion: t="  # its progress lines explain nothing
+INTERRUPTED = (130, -signal.SIGINT)  # the exit of a companion stopped by Ctrl-C
 
 
 def loop_cpus() -> tuple[int, ...]:
@@ -89,7 +91,8 @@ def fly_mode(
         _pin(companion, cpu)
         assert companion.stdout is not None
         for line in companion.stdout:
-            last.append(line.rstrip())
+            if not line.startswith(PROGRESS_PREFIX):
+                last.append(line.rstrip())
             if on_line is not None:
                 on_line(line.rstrip())
         rc = companion.wait()
@@ -103,6 +106,8 @@ def fly_mode(
         if plant.poll() is None:
             plant.terminate()
         _reap(plant)
+    if rc in INTERRUPTED:
+        return {"ok": False, "error": "interrupted"}
     if rc != 0 or not result_file.exists():
         why = " | ".join(line for line in last if line)
         return {"ok": False, "error": f"companion exited with {rc}" + (f": {why}" if why else "")}

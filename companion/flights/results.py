@@ -19,6 +19,7 @@ from companion.flights.campaign import Run
 from companion.flights.execute import Outcome
 
 RESULTS = "results.csv"
+OLD = "results.old.csv"  # rows of runs the campaign no longer has: kept, and resumed from
 FIXED = ("run_id", "mode", "hover_possible", "status", "error", "run_wall_s")
 Row = dict[str, str]
 
@@ -55,22 +56,22 @@ def _cell(v: Any) -> str:
     return str(v)
 
 
-def read(folder: Path) -> dict[str, Row]:
-    """The rows already in ``folder/results.csv`` by run id (none: a new campaign)."""
-    path = folder / RESULTS
+def read(folder: Path, name: str = RESULTS) -> dict[str, Row]:
+    """The rows already in ``folder/name`` by run id (none: a new campaign)."""
+    path = folder / name
     if not path.exists():
         return {}
     with path.open(newline="", encoding="utf-8") as fh:
         return {r["run_id"]: r for r in csv.DictReader(fh) if r.get("run_id")}
 
 
-def write(folder: Path, rows: list[Row], axes: tuple[str, ...]) -> Path:
+def write(folder: Path, rows: list[Row], axes: tuple[str, ...], name: str = RESULTS) -> Path:
     """All rows, columns in a fixed order: id, axes, the run's fields, the summary's."""
     columns = [FIXED[0], *axes, *FIXED[1:]]
     for r in rows:
         columns += [k for k in r if k not in columns]
-    path = folder / RESULTS
-    tmp = path.with_suffix(".csv.tmp")
+    path = folder / name
+    tmp = path.with_name(path.name + ".tmp")
     with tmp.open("w", newline="", encoding="utf-8") as fh:
         writer = csv.DictWriter(fh, columns, restval="")
         writer.writeheader()

@@ -55,7 +55,7 @@ def test_pool_and_dask_fly_the_same_rows_and_a_broken_run_is_recorded(
 ) -> None:
     pooled = campaign(campaign_file, tmp_path / "pool", "--workers", "2", "--quiet")
     assert pooled.returncode == 1, pooled.stderr  # two runs failed, the others flew
-    assert "4 runs, 0 done already, 4 to fly" in pooled.stdout
+    assert "4 runs, 0 done already, 4 to fly with 2 workers" in pooled.stdout
     got = rows(tmp_path / "pool")
     assert [(r["faults.0.motor"], r["faults.0.loss"], r["status"]) for r in got] == [
         ("1", "0.3", "ok"), ("1", "1.5", "failed"), ("2", "0.3", "ok"), ("2", "1.5", "failed"),
@@ -95,12 +95,36 @@ def test_a_campaign_run_again_skips_what_is_done(campaign_file: Path, tmp_path: 
     done = next(k for k, r in before.items() if r["status"] == "ok")
     assert after[done] == before[done]  # not flown again: even its wall time is the same
     assert len(after) == 4 and sum(r["status"] == "ok" for r in after.values()) == 2
+    # narrowed again: motor 3's rows leave the results and the report, kept aside ...
+    campaign_file.write_text(CAMPAIGN.replace("[1, 2]", "[1]"))
+    narrowed = campaign(campaign_file, out, "--quiet")
+    assert "2 rows of runs this campaign no longer has: moved to results.old.csv" in (
+        narrowed.stdout
+    )
+    assert {r["faults.0.motor"] for r in rows(out)} == {"1"}
+    assert "| ftc | 2 | 1 | " in (out / "summary.md").read_text()
+    # ... and come back when the campaign has them again, not flown twice
+    campaign_file.write_text(CAMPAIGN.replace("[1, 2]", "[1, 3]"))
+    back = campaign(campaign_file, out, "--quiet")
+    assert "4 runs, 2 done already, 2 to fly" in back.stdout, back.stderr
+    assert {r["run_id"]: r for r in rows(out)}.keys() == after.keys()
+    assert not (out / "results.old.csv").exists()
 
 
-def test_a_bad_campaign_is_one_line(tmp_path: Path) -> None:
-    path = tmp_path / "c.toml"
-    path.write_text('base = "missing.toml"\n')
-    done = campaign(path, tmp_path / "out")
+@pytest.mark.parametrize(
+    ("text", "args", "error"),
+    [
+        ('base = "missing.toml"\n', (), "missing.toml: cannot read"),
+        (CAMPAIGN.replace('["ftc"]', '["ftc", "fct"]'), (), "mode must be one of"),
+        (CAMPAIGN, ("--scheduler", "http://127.0.0.1:8787"), "--scheduler http://127.0.0.1:8787"),
+        (CAMPAIGN, ("--workers", "0"), "--workers: must be at least 1"),
+    ],
+)
+def test_a_bad_campaign_or_argument_is_one_line_and_writes_nothing(
+    campaign_file: Path, tmp_path: Path, text: str, args: tuple[str, ...], error: str
+) -> None:
+    campaign_file.write_text(text)
+    done = campaign(campaign_file, tmp_path / "out", *args)
     assert done.returncode == 2
-    assert done.stderr.count("\n") == 1 and "missing.toml: cannot read" in done.stderr
+    assert done.stderr.count("\n") == 1 and error in done.stderr, done.stderr
     assert not (tmp_path / "out").exists()

@@ -140,10 +140,13 @@ def run_through_relay(
 def test_lockstep_runs_give_identical_commands(sitl_factory: Any, tmp_path: Path) -> None:
     a, _, _ = run_through_relay(sitl_factory, tmp_path, lambda k: False)
     b, _, _ = run_through_relay(sitl_factory, tmp_path, lambda k: False)
-    assert len(a.commands) == 1600
-    assert a.commands == b.commands
+    # A resend (an answer later than 50 ms of wall time, on a loaded machine) repeats a
+    # command, time stamp and all; the flight is the sequence of distinct commands.
+    flown_a, flown_b = list(dict.fromkeys(a.commands)), list(dict.fromkeys(b.commands))
+    assert len(flown_a) == 1600
+    assert flown_a == flown_b
     c, _, _ = run_through_relay(sitl_factory, tmp_path, lambda k: False, seed="4")
-    assert c.commands != a.commands  # other sensor noise, other commands
+    assert list(dict.fromkeys(c.commands)) != flown_a  # other sensor noise, other commands
 
 
 def test_lost_answers_are_recovered_without_stepping_twice(

@@ -10,7 +10,7 @@ import pytest
 
 from companion.errors import ConfigError
 from companion.flights import campaign_report, results
-from companion.flights.campaign import Run, expand, hover_limit_loss, load, set_path
+from companion.flights.campaign import Run, expand, hover_limit_loss, limits, load, set_path
 from companion.flights.execute import Outcome
 
 BASE = """name = "b"
@@ -54,12 +54,42 @@ def test_a_run_keeps_its_id_whatever_the_order_of_the_axes(tmp_path: Path) -> No
     assert len({r.run_id for r in a} & {r.run_id for r in c}) == 2  # seed 1 only
 
 
+def test_tables_an_axis_makes_do_not_make_the_id_depend_on_the_axis_order(
+    tmp_path: Path,
+) -> None:
+    axes = ('"mission.rho" = [0.9]\n', '"companion.lqr.r_wrench" = [[1.0, 1.0, 1.0, 1.0]]\n')
+    a = expand(load(write(tmp_path, axes[0] + axes[1])))
+    b = expand(load(write(tmp_path, axes[1] + axes[0])))
+    assert [r.run_id for r in a] == [r.run_id for r in b]
+
+
+def test_two_combinations_that_are_one_flight_are_refused(tmp_path: Path) -> None:
+    # the later axis overwrites the table the earlier one set: both runs fly "passive"
+    axes = '"companion.mode" = ["ftc", "passive"]\ncompanion = [{mode = "passive"}]\n'
+    with pytest.raises(ConfigError, match=r"are the same flight"):
+        load(write(tmp_path, axes))
+
+
+def test_nominal_flies_without_the_fault_so_hover_stays_possible(tmp_path: Path) -> None:
+    c = load(write(tmp_path, '"faults.0.loss" = [0.5]\n"companion.mode" = ["nominal", "ftc"]\n'))
+    assert [(r.mode, r.hover_possible) for r in c.runs] == [("nominal", True), ("ftc", False)]
+
+
+def test_no_one_limit_when_the_vehicle_or_rho_is_swept(tmp_path: Path) -> None:
+    hover, plan = limits(load(write(tmp_path, '"faults.0.loss" = [0.2]\n')))
+    assert hover is not None and plan is not None and plan == pytest.approx(hover)  # rho 1
+    assert limits(load(write(tmp_path, '"vehicle.mass_kg" = [1.4, 1.6]\n'))) == (None, None)
+    assert limits(load(write(tmp_path, '"mission.rho" = [0.9, 1.0]\n'))) == (None, None)
+
+
 def test_a_table_that_is_missing_is_made_an_array_entry_is_not() -> None:
     s: dict[str, object] = {"faults": [{"motor": 1}]}
     set_path(s, "companion.fdd.threshold", 0.1)
     assert s["companion"] == {"fdd": {"threshold": 0.1}}
     with pytest.raises(ConfigError, match=r"the base has no faults.1 \(1 entries\)"):
         set_path(s, "faults.1.motor", 2)
+    with pytest.raises(ConfigError, match=r"the base has no sensors array"):
+        set_path(s, "sensors.0.noise", 2)  # an index into nothing is not a new table
     with pytest.raises(ConfigError, match=r"faults\.0\.motor is a value, not a table"):
         set_path(s, "faults.0.motor.x", 2)
 
@@ -71,6 +101,16 @@ def test_a_table_that_is_missing_is_made_an_array_entry_is_not() -> None:
         ("[axes]\nseed = []\n", "must be a non-empty list"),
         ("[axes]\nseed = 3\n", "must be a non-empty list"),
         ('colour = "red"\n', "unknown field 'colour'"),
+        ("[axes]\nseed = [1, 2, 1]\n", "lists 1 twice"),
+        (
+            '[axes]\n"mision.rho" = [0.9]\n',
+            r"the run mision.rho=0.9: unknown top-level field 'mision'",
+        ),
+        (
+            '[axes]\n"companion.mode" = ["ftc", "ftc-replan"]\n',
+            r"the run companion.mode='ftc-replan': \[companion\] mode must be one of",
+        ),
+        ('[axes]\n"mission.rho" = [0.0]\n', r"rho must be in \(0, 1\]"),
         ('keep_logs = "yes"\n', "keep_logs must be true or false"),
     ],
 )
@@ -81,7 +121,7 @@ def test_a_bad_campaign_file_is_one_line_naming_the_problem(
     path = tmp_path / "c.toml"
     path.write_text('base = "base.toml"\n' + text)
     with pytest.raises(ConfigError, match=error) as info:
-        load(path)
+        expand(load(path))
     assert "\n" not in str(info.value) and str(path) in str(info.value)
 
 
