@@ -66,12 +66,18 @@ def test_a_peer_with_the_key_is_heard_and_one_without_is_refused(
 
 def test_the_ground_station_port_takes_signed_goals_only(sitl_factory: Any, tmp_path: Path) -> None:
     key = str(key_file(tmp_path))
-    plant = sitl_factory("--scenario", str(PAPER), "--realtime", "--signing-key", key)
+    # The vehicle hovers the whole flight: the goals arrive at a wall-clock moment, and a
+    # goal that lands mid-move is a planning question (it may be refused), not a signing one.
+    hover = tmp_path / "hover.toml"
+    text = PAPER.read_text()
+    assert "start_at_s  = 5.0" in text
+    hover.write_text(text.replace("start_at_s  = 5.0", "start_at_s  = 60.0"))
+    plant = sitl_factory("--scenario", str(hover), "--realtime", "--signing-key", key)
     result = tmp_path / "result.json"
     proc = companion(
         plant.port,
         result,
-        *("--scenario", str(PAPER), "--realtime", "--duration-s", "6"),
+        *("--scenario", str(hover), "--realtime", "--duration-s", "6"),
         *("--gcs", "udpin:127.0.0.1:0", "--signing-key", key),
     )
     assert proc.stdout is not None
