@@ -6,12 +6,16 @@ extra wall time (so start-up, the controller design and the PNG cancel), the fix
 what the 2 s flight costs beyond its simulated part. Pinned (the default of ``run``)
 and ``--no-pin`` side by side, alternating, medians over the repetitions.
 
-    OPENBLAS_NUM_THREADS=1 python bench/run_speed.py [--reps 5]
+    OPENBLAS_NUM_THREADS=1 python bench/run_speed.py [--reps 5] [--baseline CHECKOUT]
+
+``--baseline`` flies another checkout of the project (``git worktree add /tmp/base REV``)
+beside this one, pinned, in the same run: before and after, side by side.
 """
 
 from __future__ import annotations
 
 import argparse
+import os
 import statistics
 import subprocess
 import sys
@@ -36,39 +40,47 @@ def scenario_for(duration_s: float, folder: Path) -> Path:
     return path
 
 
-def timed_run(scenario: Path, out: Path, pinned: bool) -> float:
+def timed_run(scenario: Path, out: Path, pinned: bool, checkout: Path | None = None) -> float:
     cmd = [sys.executable, "-m", "companion.cli.main", "run", "--scenario", str(scenario)]
     cmd += ["--out", str(out), "--mode", "ftc+replan", "--quiet"]
     cmd += [] if pinned else ["--no-pin"]
+    env = dict(os.environ, PYTHONPATH=str(checkout)) if checkout else None
     t0 = time.perf_counter()
-    subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL)
+    subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL, env=env, cwd=checkout)
     return time.perf_counter() - t0
+
+
+SETUPS = {"pinned (default)": (True, None), "--no-pin        ": (False, None)}
 
 
 def main() -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--reps", type=int, default=5, help="repetitions per setup (default 5)")
+    p.add_argument("--baseline", type=Path, default=None, metavar="CHECKOUT")
     args = p.parse_args()
+    setups = dict(SETUPS)
+    if args.baseline:
+        setups["baseline, pinned"] = (True, args.baseline.resolve())
     with tempfile.TemporaryDirectory() as tmp:
         folder = Path(tmp)
         files = {d: scenario_for(d, folder) for d in (LONG_S, SHORT_S)}
-        times: dict[tuple[bool, float], list[float]] = {}
+        times: dict[tuple[str, float], list[float]] = {}
         for rep in range(args.reps):
-            for pinned in (True, False):
+            for label, (pinned, checkout) in setups.items():
                 for d, f in files.items():
-                    out = folder / f"out-{rep}-{pinned}-{d:g}"
-                    times.setdefault((pinned, d), []).append(timed_run(f, out, pinned))
+                    out = folder / f"out-{rep}-{len(times)}-{d:g}"
+                    times.setdefault((label, d), []).append(timed_run(f, out, pinned, checkout))
     print(f"qball-ftc run --scenario paper-lab --mode ftc+replan, {args.reps} reps each")
-    for pinned in (True, False):
-        t_long = statistics.median(times[(pinned, LONG_S)])
-        t_short = statistics.median(times[(pinned, SHORT_S)])
+    for label in setups:
+        t_long = statistics.median(times[(label, LONG_S)])
+        t_short = statistics.median(times[(label, SHORT_S)])
         speed = (LONG_S - SHORT_S) / (t_long - t_short)
         fixed = t_short - SHORT_S / speed
-        label = "pinned (default)" if pinned else "--no-pin        "
-        spread = f"[{min(times[(pinned, LONG_S)]):.2f}, {max(times[(pinned, LONG_S)]):.2f}]"
+        spread = f"[{min(times[(label, LONG_S)]):.2f}, {max(times[(label, LONG_S)]):.2f}]"
+        short = f"[{min(times[(label, SHORT_S)]):.2f}, {max(times[(label, SHORT_S)]):.2f}]"
         print(
             f"  {label}: {LONG_S:g} s flight {t_long:6.2f} s {spread}, {SHORT_S:g} s flight "
-            f"{t_short:5.2f} s -> {speed:5.1f} x real time, fixed cost {fixed:4.2f} s per mode"
+            f"{t_short:5.2f} s {short} -> {speed:5.1f} x real time, fixed cost {fixed:4.2f} s"
         )
     return 0
 

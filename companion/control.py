@@ -12,10 +12,10 @@ and maps the wrench to PWM by inverting (37). Saturated motors freeze the integr
 
 from __future__ import annotations
 
+import hashlib
 from dataclasses import dataclass, field
 from typing import Any
 
-import control
 import numpy as np
 from scipy.linalg import expm
 
@@ -73,14 +73,37 @@ class LqrGains:
 
 
 def design(p: ModelParams, weights: LqrWeights) -> LqrGains:
-    """LQR with integral action on (39), by python-control (design once, never in the loop)."""
+    """LQR with integral action on (39), by python-control (design once, never in the loop).
+
+    python-control is imported here, not with the module: its import (scipy.signal,
+    matplotlib) is most of a companion's start-up, and a design read back from
+    :func:`design_key`'s cache (``cli/design_cache.py``) needs none of it."""
+    import control
+
     m = linear_model(p)
     sys = control.ss(m.A, m.B, np.eye(N_STATES), np.zeros((N_STATES, 4)))
-    Q = np.diag(np.concatenate([weights.q_state, weights.q_integral]))
-    R = np.diag(weights.r_wrench)
+    Q, R = _weights(weights)
     K, _, _ = control.lqr(sys, Q, R, integral_action=m.Cf)
-    K = np.asarray(K)
-    return LqrGains(K[:, :N_STATES].copy(), K[:, N_STATES:].copy(), m.Cf)
+    return gains_from(p, np.asarray(K))
+
+
+def _weights(weights: LqrWeights) -> tuple[np.ndarray, np.ndarray]:
+    return np.diag(np.concatenate([weights.q_state, weights.q_integral])), np.diag(weights.r_wrench)
+
+
+def gains_from(p: ModelParams, K: np.ndarray) -> LqrGains:
+    """The law's gains from the (4, 16) LQR gain on (x, xi)."""
+    return LqrGains(K[:, :N_STATES].copy(), K[:, N_STATES:].copy(), linear_model(p).Cf)
+
+
+def design_key(p: ModelParams, weights: LqrWeights) -> str:
+    """A hash of everything :func:`design` reads: the design model (39) and the weights."""
+    m = linear_model(p)
+    h = hashlib.sha256()
+    for a in (m.A, m.B, m.Cf, *_weights(weights)):
+        h.update(np.ascontiguousarray(a, dtype=np.float64).tobytes())
+        h.update(repr(a.shape).encode())
+    return h.hexdigest()[:16]
 
 
 @dataclass(frozen=True)

@@ -11,7 +11,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from companion.control import ControlTerms, LqrController, design, forecast_feedback, saturate
+from companion.control import (
+    ControlTerms,
+    LqrController,
+    LqrGains,
+    design,
+    forecast_feedback,
+    saturate,
+)
 from companion.decision import Situation, decide
 from companion.errors import InfeasibleError
 from companion.events import Event, EventKind
@@ -73,12 +80,16 @@ LANDED_M = 0.05  # a landing's reference at rest and the vehicle this low: motor
 
 
 class CompanionCore:
-    def __init__(self, scenario: CompanionScenario) -> None:
+    def __init__(self, scenario: CompanionScenario, gains: LqrGains | None = None) -> None:
+        """``gains``: the LQR design of ``scenario`` made elsewhere (a cache, the core this
+        one replaces); None designs it here."""
         self.scenario = scenario
         self.params = scenario.model
         self.mode = scenario.mode
         self.mission = Mission(scenario.model, scenario.mission, scenario.replan.pwm_reserve)
-        self.controller = LqrController(scenario.model, design(scenario.model, scenario.lqr))
+        if gains is None:
+            gains = design(scenario.model, scenario.lqr)
+        self.controller = LqrController(scenario.model, gains)
         self.estimator = FaultEstimator(scenario.model, scenario.ukf)
         self.diagnoser = Diagnoser(scenario.diagnosis)
         self.crash = CrashDetector(scenario.crash)

@@ -311,7 +311,7 @@ class Session:
         estimator's state, the integrators, the compensation) carries over the jump; a
         fresh core picks the vehicle up where the new plant has it."""
         self.plant_restarts += 1
-        self.core = CompanionCore(self.core.scenario)
+        self.core = CompanionCore(self.core.scenario, self.core.controller.gains)
         self.assembler = StateAssembler()  # no half of the old plant's state pairs with the new
         text = (
             f"plant restarted: time went back from {t_before_ms / 1000:.3f} s "

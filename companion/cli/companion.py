@@ -20,7 +20,8 @@ import numpy as np
 
 from companion import __version__
 from companion import scenario as scenario_mod
-from companion.cli.main import Parser, join_negative_values
+from companion.cli.args import Parser, join_negative_values
+from companion.cli.design_cache import cached_design
 from companion.core import CompanionCore, StepOutput
 from companion.errors import ConfigError
 from companion.link.codec import load_signing_key
@@ -86,7 +87,7 @@ def main(argv: list[str] | None = None) -> int:
                 f"--plant {args.plant!r}: the companion connects: use udpout:HOST:PORT"
             )
         key = load_signing_key(args.signing_key) if args.signing_key else None
-        core = CompanionCore(sc)
+        core = CompanionCore(sc, cached_design(sc.model, sc.lqr))
         plant = open_link(args.plant)
         gcs_link = open_link(args.gcs) if args.gcs else None
         recorder = _recorder(args, sc) if args.record else None

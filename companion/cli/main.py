@@ -3,19 +3,11 @@
 from __future__ import annotations
 
 import argparse
-import re
 import sys
-from typing import NoReturn
 
 from companion.cli import campaign, log, plan, run
+from companion.cli.args import Parser, join_negative_values
 from companion.errors import ConfigError, InfeasibleError
-
-
-class Parser(argparse.ArgumentParser):
-    """argparse that reports a bad argument in one line, without the usage block."""
-
-    def error(self, message: str) -> NoReturn:
-        self.exit(2, f"{self.prog}: error: {message} (see --help)\n")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -30,24 +22,6 @@ def build_parser() -> argparse.ArgumentParser:
     log.add_parsers(sub)
     campaign.add_parser(sub)
     return p
-
-
-VECTOR_OPTIONS = ("--from", "--to")
-NEGATIVE_VALUE = re.compile(r"^-\.?\d")
-
-
-def join_negative_values(argv: list[str]) -> list[str]:
-    """``--to -1.5,0,-0.5`` as ``--to=-1.5,0,-0.5``: argparse would take it for an option."""
-    out: list[str] = []
-    i = 0
-    while i < len(argv):
-        if argv[i] in VECTOR_OPTIONS and i + 1 < len(argv) and NEGATIVE_VALUE.match(argv[i + 1]):
-            out.append(f"{argv[i]}={argv[i + 1]}")
-            i += 2
-        else:
-            out.append(argv[i])
-            i += 1
-    return out
 
 
 def main(argv: list[str] | None = None) -> int:
