@@ -45,7 +45,9 @@ def recorded_flight(seed: int, faults: tuple[ScheduledFault, ...], duration_s: f
     return xs, us, ws
 
 
-def cost() -> None:
+def cost_samples() -> tuple[dict[bool, list[float]], float]:
+    """Per-step times of the vectorised (True) and the plain filterpy (False) estimator on
+    one recorded flight, and the largest difference of their estimates."""
     xs, us, _ = recorded_flight(1, (ScheduledFault(2, 0.3, 6.0),), 12.0)
     p = ModelParams()
     times = {}
@@ -60,7 +62,11 @@ def cost() -> None:
             t_us.append((time.perf_counter_ns() - t0) / 1000.0)
             w.append(e.w_hat)
         times[vectorized], estimates[vectorized] = t_us, np.array(w)
-    diff = float(np.max(np.abs(estimates[True] - estimates[False])))
+    return times, float(np.max(np.abs(estimates[True] - estimates[False])))
+
+
+def cost() -> None:
+    times, diff = cost_samples()
     print("FDD step, sigma points vectorised:        ", summary(times[True]))
     print("FDD step, filterpy one call per sigma pt: ", summary(times[False]))
     ratio = statistics.median(times[False]) / statistics.median(times[True])

@@ -25,21 +25,21 @@ LIMITS = Limits(radians(15), radians(15), 1.0, (1.0, 0.7, 1.0, 1.0))
 GOAL = np.array([-1.5, 0.0, 0.5])
 
 
-def main() -> None:
+def samples() -> dict[str, list[float]]:
+    """Per-call times [us]: t_f by the closed form and numerically, and the two planners
+    with their certificates (rest to rest; from 50 moving starts)."""
     delta = GOAL - np.array([0.0, 0.0, 0.5])
-    closed = sample_us(
-        lambda: max(c.t_f_s for c in closed_form_candidates(P, delta, LIMITS)), 20000
-    )
-    numeric = sample_us(lambda: numeric_min_final_time(P, np.zeros(3), delta, LIMITS), 30, warmup=2)
-    print("t_f, closed form (A.9)+(51), 18 candidates:", summary(closed))
-    print("t_f, numeric (dense grid + brentq):          ", summary(numeric))
-    print(f"  ratio of medians: {statistics.median(numeric) / statistics.median(closed):,.0f}x")
-    print(
-        "plan_rest_to_rest incl. certificate:         ",
-        summary(
-            sample_us(lambda: plan_rest_to_rest(P, np.array([0.0, 0.0, 0.5]), GOAL, LIMITS), 3000)
+    out = {
+        "closed": sample_us(
+            lambda: max(c.t_f_s for c in closed_form_candidates(P, delta, LIMITS)), 20000
         ),
-    )
+        "numeric": sample_us(
+            lambda: numeric_min_final_time(P, np.zeros(3), delta, LIMITS), 30, warmup=2
+        ),
+        "rest_to_rest": sample_us(
+            lambda: plan_rest_to_rest(P, np.array([0.0, 0.0, 0.5]), GOAL, LIMITS), 3000
+        ),
+    }
     rng = np.random.default_rng(1)
     starts = []
     for _ in range(50):
@@ -51,12 +51,20 @@ def main() -> None:
         d[4, 0] = rng.standard_normal()
         starts.append(d)
     it = iter(starts * 100)
-    print(
-        "plan_from_state (moving start) incl. cert.:  ",
-        summary(
-            sample_us(lambda: plan_from_state(P, 0.0, next(it), GOAL, LIMITS), 4000, warmup=100)
-        ),
+    out["from_state"] = sample_us(
+        lambda: plan_from_state(P, 0.0, next(it), GOAL, LIMITS), 4000, warmup=100
     )
+    return out
+
+
+def main() -> None:
+    s = samples()
+    print("t_f, closed form (A.9)+(51), 18 candidates:", summary(s["closed"]))
+    print("t_f, numeric (dense grid + brentq):          ", summary(s["numeric"]))
+    ratio = statistics.median(s["numeric"]) / statistics.median(s["closed"])
+    print(f"  ratio of medians: {ratio:,.0f}x")
+    print("plan_rest_to_rest incl. certificate:         ", summary(s["rest_to_rest"]))
+    print("plan_from_state (moving start) incl. cert.:  ", summary(s["from_state"]))
 
 
 if __name__ == "__main__":

@@ -22,13 +22,12 @@ ROOT = Path(__file__).resolve().parents[1]
 SCENARIO = ROOT / "scenarios" / "saturating.toml"
 
 
-def main() -> None:
-    ap = argparse.ArgumentParser()
-    ap.add_argument("--repeats", type=int, default=3)
-    args = ap.parse_args()
+def flights(repeats: int) -> dict[bool, list[dict[str, float]]]:
+    """The companion's result records of ``repeats`` flights without (False) and with
+    (True) recording, alternating."""
     rows: dict[bool, list[dict[str, float]]] = {False: [], True: []}
     with tempfile.TemporaryDirectory() as tmp:
-        for k in range(args.repeats):
+        for k in range(repeats):
             for record in (False, True):
                 extra = ["--record", str(Path(tmp) / f"{k}.mcap")] if record else []
                 rows[record].append(
@@ -36,6 +35,14 @@ def main() -> None:
                         SCENARIO, "ftc+replan", Path(tmp) / f"{2 * k + record}.json", True, *extra
                     )
                 )
+    return rows
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--repeats", type=int, default=3)
+    args = ap.parse_args()
+    rows = flights(args.repeats)
     for record in (False, True):
         r = rows[record]
         med = statistics.median(x["step_latency_median_us"] for x in r)

@@ -17,7 +17,6 @@ arrives sooner.
 
 from __future__ import annotations
 
-import enum
 from collections.abc import Callable
 from dataclasses import dataclass, replace
 
@@ -31,29 +30,10 @@ from companion.planning.planner import Plan, plan_from_state, plan_rest_to_rest
 from companion.planning.quadrotor import Limits, affine_map, feedforward_wrench, unmixer
 from companion.planning.stop import plan_stop
 from companion.planning.trajectory import Trajectory
+from companion.replan_config import ReplanConfig, StopKind, Strategy
 from companion.stopping import StoppingReference
 
 START_GRACE_S = 0.2  # a re-plan from where the vehicle is may start outside the bounds
-
-
-class Strategy(enum.Enum):
-    AUTO = "auto"
-    PAPER = "paper"
-    DIRECT = "direct"
-
-
-class StopKind(enum.Enum):
-    LEAST_SNAP = "least-snap"  # from the measured state, planned inside the PWM bounds
-    DAMPED = "damped"  # the paper's: fixed natural frequency, damping 1, from the reference
-
-
-@dataclass(frozen=True)
-class ReplanConfig:
-    strategy: Strategy = Strategy.AUTO
-    stop_omega_radps: float = 1.0  # the damped stop's natural frequency
-    hold_s: float = 2.0  # at rest before the new plan (the paper held 30 s)
-    pwm_reserve: float = 0.03  # share of each motor's post-fault range kept for the feedback
-    stop: StopKind = StopKind.LEAST_SNAP
 
 
 @dataclass(frozen=True)

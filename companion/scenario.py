@@ -14,12 +14,12 @@ from importlib import resources
 from pathlib import Path
 from typing import Any
 
-from companion.control import LqrWeights
-from companion.decision import ReplanConfig, StopKind, Strategy
 from companion.errors import ConfigError
+from companion.fdd.config import UkfConfig
 from companion.fdd.diagnosis import DiagnosisConfig
-from companion.fdd.ukf import UkfConfig
+from companion.lqr_weights import LqrWeights
 from companion.model import ModelParams
+from companion.replan_config import ReplanConfig, StopKind, Strategy
 from companion.safety import CrashRule
 
 TOP_LEVEL = {

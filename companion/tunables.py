@@ -12,7 +12,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, replace
 from typing import Any
 
-from companion.decision import StopKind, Strategy
+from companion.replan_config import StopKind, Strategy
 from companion.scenario import CompanionScenario
 
 STRATEGIES = tuple(Strategy)

@@ -18,7 +18,7 @@ from tqdm import tqdm
 
 from companion.errors import ConfigError
 from companion.flights import campaign as campaign_mod
-from companion.flights import campaign_plot, campaign_report, execute, results
+from companion.flights import campaign_report, execute, results
 from companion.flights.process import loop_cpus
 
 
@@ -137,6 +137,8 @@ def _resume(out: Path, runs: list[campaign_mod.Run]) -> dict[str, results.Row]:
 def _report(
     campaign: campaign_mod.Campaign, rows: list[results.Row], axes: tuple[str, ...], out: Path
 ) -> None:
+    from companion.flights import campaign_plot  # matplotlib: only when there is a report
+
     limit, plan_limit = campaign_mod.limits(campaign)
     text = campaign_report.markdown(campaign.name, rows, limit, plan_limit, campaign.base_path)
     (out / "summary.md").write_text(text, encoding="utf-8")

@@ -7,7 +7,6 @@ import json
 from typing import Any
 
 from companion.log.reader import export_tlog, recover
-from companion.log.replay import rerun, restream
 from companion.log.report import report
 
 
@@ -49,6 +48,8 @@ def add_parsers(sub: Any) -> None:
 
 
 def _replay(args: argparse.Namespace) -> int:
+    from companion.log.replay import rerun, restream  # the whole companion: only to replay
+
     if args.to:
         n = restream(args.log, args.to, args.speed)
         print(f"re-streamed {n} frames to {args.to}")

@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from companion.cli import campaign, log, plan, run
+from companion.cli import bench, campaign, log, plan, run
 from companion.cli.args import Parser, join_negative_values
 from companion.errors import ConfigError, InfeasibleError
 
@@ -21,6 +21,7 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_parsers(sub)
     log.add_parsers(sub)
     campaign.add_parser(sub)
+    bench.add_parser(sub)
     return p
 
 

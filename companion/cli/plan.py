@@ -11,8 +11,6 @@ import numpy as np
 
 from companion.frames import ned_to_xyz
 from companion.model import ModelParams
-from companion.planning.planner import plan_rest_to_rest
-from companion.planning.quadrotor import Limits
 
 
 def add_parser(sub: Any) -> None:
@@ -58,6 +56,9 @@ def add_parser(sub: Any) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from companion.planning.planner import plan_rest_to_rest  # scipy.optimize: only to plan
+    from companion.planning.quadrotor import Limits
+
     gamma = [1.0, 1.0, 1.0, 1.0]
     for motor, w in args.loss:
         gamma[motor - 1] *= 1.0 - w

@@ -16,6 +16,7 @@ import numpy as np
 from filterpy.kalman import MerweScaledSigmaPoints, UnscentedKalmanFilter
 from filterpy.kalman.unscented_transform import unscented_transform
 
+from companion.fdd.config import UkfConfig
 from companion.fdd.model import N_OBS, MotorLag, observation, predict_outputs
 from companion.model import ModelParams
 
@@ -75,19 +76,6 @@ class RandomWalkUKF(UnscentedKalmanFilter):
         self._log_likelihood = None
         self._likelihood = None
         self._mahalanobis = None
-
-
-@dataclass(frozen=True)
-class UkfConfig:
-    """Tuning of the estimator; the defaults follow docs/FDD.md's measurements."""
-
-    q_w_per_step: float = 5e-3  # random-walk std of each w per 5 ms step
-    p0_w: float = 0.05  # initial std of each w
-    r_velocity_mps: float = 0.0075  # ~sqrt(2) x the velocity noise: x_k enters G too
-    r_rate_radps: float = 0.0075
-    alpha: float = 0.5
-    beta: float = 2.0
-    kappa: float = 0.0
 
 
 def _random_walk(sigmas: np.ndarray, dt: float) -> np.ndarray:

@@ -1,0 +1,253 @@
+"""The benchmark suite (issue 13): the project against the wire limit and a peer, side by
+side, in one run; ``qball-ftc bench`` or ``python -m bench`` from a checkout.
+
+Each figure is a median over repetitions with its spread, each comparison a ratio of two
+things measured in the same run. Writes ``DIR/BENCHMARKS-SUITE.md`` (the table and the
+machine) and ``DIR/benchmarks.json`` (every number).
+
+    OPENBLAS_NUM_THREADS=1 python -m bench [--out docs] [--quick] [--only NAME,...]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import statistics
+import sys
+import tempfile
+import time
+from collections.abc import Callable
+from importlib import metadata
+from pathlib import Path
+from typing import Any
+
+import campaign_throughput
+import companion_bench
+import fdd_bench
+import peer_rotorpy
+import planning_bench
+import recording_bench
+import run_speed
+import scaling
+import wire_limit
+
+Figure = dict[str, Any]  # name, value, unit, aim, spread, what
+
+
+def _p99(xs: list[float]) -> float:
+    s = sorted(xs)
+    return s[min(len(s) - 1, int(0.99 * len(s)))]
+
+
+def _fig(name: str, value: float | None, unit: str, aim: str, spread: str, what: str) -> Figure:
+    return {"name": name, "value": value, "unit": unit, "aim": aim, "spread": spread, "what": what}
+
+
+def wire(reps: int) -> list[Figure]:
+    """The bare pymavlink ping-pong and qball-ftc run, alternating."""
+    bare: dict[bool, list[float]] = {True: [], False: []}
+    speed: list[float] = []
+    fixed: list[float] = []
+    with tempfile.TemporaryDirectory() as tmp:
+        folder = Path(tmp)
+        files = {
+            d: run_speed.scenario_for(d, folder) for d in (run_speed.LONG_S, run_speed.SHORT_S)
+        }
+        for rep in range(reps):
+            for pinned in (True, False):
+                bare[pinned].append(wire_limit.ping_pong(10_000, pinned))
+            t = {
+                d: run_speed.timed_run(f, folder / f"o{rep}-{d:g}", True) for d, f in files.items()
+            }
+            x = (run_speed.LONG_S - run_speed.SHORT_S) / (
+                t[run_speed.LONG_S] - t[run_speed.SHORT_S]
+            )
+            speed.append(x)
+            fixed.append(t[run_speed.SHORT_S] - run_speed.SHORT_S / x)
+    limit = max(statistics.median(r) for r in bare.values())
+    periods = statistics.median(speed) / wire_limit.PERIOD_S
+    return [
+        _fig("bare pymavlink ping-pong, one CPU", statistics.median(bare[True]), "exchanges/s", "",
+             f"[{min(bare[True]):.0f}, {max(bare[True]):.0f}]", "the wire limit, as run pins"),
+        _fig("bare pymavlink ping-pong, free", statistics.median(bare[False]), "exchanges/s", "",
+             f"[{min(bare[False]):.0f}, {max(bare[False]):.0f}]", "the wire limit, two CPUs"),
+        _fig("end to end, qball-ftc run, ftc+replan, recording", statistics.median(speed),
+             "x real time", ">= 20", f"[{min(speed):.1f}, {max(speed):.1f}]",
+             "paper-lab, 40 s against 2 s timed from outside"),
+        _fig("project exchange rate / wire limit", periods / limit, "", ">= 0.5", "",
+             f"{periods:.0f} periods/s against {limit:.0f} exchanges/s"),
+        _fig("fixed cost per mode (start-up + PNG)", statistics.median(fixed), "s", "<= 1",
+             f"[{min(fixed):.2f}, {max(fixed):.2f}]", "the 2 s flight beyond its flying"),
+    ]  # fmt: skip
+
+
+def peer(reps: int) -> list[Figure]:
+    m = peer_rotorpy.measure(reps)
+    what = f"{peer_rotorpy.DURATION_S:g} s of hover at 5 ms, in-process"
+    out = [_fig("plant physics + sensors", m["plant_x"], "simulated s/s", "", "", what)]
+    if m["rotorpy_x"] is None:
+        return [*out, _fig("RotorPy Multirotor", None, "simulated s/s", "", "", "not installed")]
+    return [
+        *out,
+        _fig("RotorPy Multirotor (solve_ivp)", m["rotorpy_x"], "simulated s/s", "",
+             f"[{m['rotorpy_range'][0]:.0f}, {m['rotorpy_range'][1]:.0f}]", what),
+        _fig("plant / RotorPy", m["ratio"], "x", "", "", "same duration and step"),
+    ]  # fmt: skip
+
+
+def companion_step(reps: int) -> list[Figure]:
+    rows = recording_bench.flights(reps)
+    figs = []
+    for record in (True, False):
+        med = [r["step_latency_median_us"] for r in rows[record]]
+        p99 = [r["step_latency_p99_us"] for r in rows[record]]
+        label = "with recording" if record else "without recording"
+        figs.append(_fig(f"companion step latency median, {label}", statistics.median(med), "us",
+                         "<= 150" if record else "", f"[{min(med):.0f}, {max(med):.0f}]",
+                         "state in hand -> command sent, saturating, ftc+replan"))  # fmt: skip
+        figs.append(_fig(f"companion step latency p99, {label}", statistics.median(p99), "us",
+                         "<= 500" if record else "", f"[{min(p99):.0f}, {max(p99):.0f}]",
+                         "of the 5 ms period"))  # fmt: skip
+    core = companion_bench.core_step("ftc+replan")
+    figs.append(_fig("core step (FDD + decision + control + FTC) median", statistics.median(core),
+                     "us", "<= 80", f"p99 {_p99(core):.0f}", "paper flight"))  # fmt: skip
+    return figs
+
+
+def estimator(reps: int) -> list[Figure]:
+    times, diff = fdd_bench.cost_samples()
+    ratio = statistics.median(times[False]) / statistics.median(times[True])
+    return [
+        _fig("FDD step, vectorised", statistics.median(times[True]), "us", "",
+             f"p99 {_p99(times[True]):.0f}", "12 s flight, motor 2 at 30 %"),
+        _fig("FDD step vs plain filterpy (one call per sigma point)", ratio, "x", ">= 3", "",
+             f"identical estimates: largest difference {diff:.1e}"),
+    ]  # fmt: skip
+
+
+def planner(reps: int) -> list[Figure]:
+    s = planning_bench.samples()
+    ratio = statistics.median(s["numeric"]) / statistics.median(s["closed"])
+    return [
+        _fig("t_f, closed form vs numeric", ratio, "x", "", "",
+             f"closed {statistics.median(s['closed']):.1f} us, numeric "
+             f"{statistics.median(s['numeric']) / 1000:.1f} ms"),
+        _fig("moving-state re-plan incl. certificate", statistics.median(s["from_state"]) / 1000,
+             "ms", "<= 0.2", f"p99 {_p99(s['from_state']) / 1000:.2f}", "50 moving starts"),
+    ]  # fmt: skip
+
+
+def scale(reps: int, long: bool) -> list[Figure]:
+    rows = scaling.measure((10.0, 100.0, 1000.0) if long else (10.0, 100.0))
+    return [
+        _fig(f"{r['duration_s']:g} s flight", r["wall_s"], "s wall", "linear",
+             f"max RSS {r['max_rss_mb']:.0f} MB, log {r['mcap_mb']:.1f} MB",
+             "qball-ftc run, ftc+replan, recording")
+        for r in rows
+    ]  # fmt: skip
+
+
+def campaigns(reps: int) -> list[Figure]:
+    times: dict[int, list[float]] = {1: [], 2: []}
+    with tempfile.TemporaryDirectory() as tmp:
+        path = campaign_throughput.write_campaign(Path(tmp))
+        for rep in range(reps):
+            for w in times:
+                times[w].append(campaign_throughput.timed(path, Path(tmp) / f"o{rep}-{w}", w))
+    per_min = {w: campaign_throughput.RUNS / statistics.median(t) * 60 for w, t in times.items()}
+    return [
+        _fig(f"campaign throughput, {w} worker{'s' * (w > 1)}", per_min[w], "runs/min", "",
+             f"[{min(times[w]):.1f}, {max(times[w]):.1f}] s", "8 flights of 10 s")
+        for w in times
+    ]  # fmt: skip
+
+
+SECTIONS: dict[str, Callable[[argparse.Namespace], list[Figure]]] = {
+    "wire": lambda a: wire(a.reps),
+    "peer": lambda a: peer(a.reps),
+    "companion": lambda a: companion_step(a.reps),
+    "estimator": lambda a: estimator(a.reps),
+    "planner": lambda a: planner(a.reps),
+    "scaling": lambda a: scale(a.reps, a.long),
+    "campaign": lambda a: campaigns(a.reps),
+}
+
+
+def machine() -> dict[str, Any]:
+    cpu = "?"
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                cpu = line.split(":", 1)[1].strip()
+                break
+    except OSError:
+        pass
+    versions = {}
+    for name in ("qball-ftc", "numpy", "scipy", "pymavlink", "filterpy", "control", "mcap"):
+        try:
+            versions[name] = metadata.version(name)
+        except metadata.PackageNotFoundError:
+            versions[name] = None
+    return {
+        "date": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()),
+        "cpu": cpu,
+        "cpus": len(os.sched_getaffinity(0))
+        if hasattr(os, "sched_getaffinity")
+        else os.cpu_count(),
+        "python": platform.python_version(),
+        "platform": platform.platform(),
+        "versions": versions,
+    }
+
+
+def markdown(results: dict[str, list[Figure]], info: dict[str, Any], argv: list[str]) -> str:
+    lines = [
+        "# Benchmark suite",
+        "",
+        f"`OPENBLAS_NUM_THREADS=1 python -m bench {' '.join(argv)}` on {info['date']}: "
+        f"{info['cpu']}, {info['cpus']} CPUs, Python {info['python']}, "
+        + ", ".join(f"{k} {v}" for k, v in info["versions"].items() if v),
+        "",
+        "| section | figure | value | aim | spread | what |",
+        "| --- | --- | --- | --- | --- | --- |",
+    ]
+    for section, figs in results.items():
+        for f in figs:
+            value = "-" if f["value"] is None else f"{f['value']:,.3g} {f['unit']}".strip()
+            lines.append(
+                f"| {section} | {f['name']} | {value} | {f['aim']} | {f['spread']} | {f['what']} |"
+            )
+    return "\n".join(lines) + "\n"
+
+
+def main(argv: list[str] | None = None) -> int:
+    argv = sys.argv[1:] if argv is None else argv
+    p = argparse.ArgumentParser(prog="python -m bench", description=__doc__.splitlines()[0])
+    p.add_argument("--out", type=Path, default=Path("docs"), metavar="DIR")
+    p.add_argument("--quick", action="store_true", help="one repetition each (a smoke run)")
+    p.add_argument("--long", action="store_true", help="scaling up to 1000 s of flight")
+    p.add_argument("--only", default=",".join(SECTIONS), help="sections, comma-separated")
+    args = p.parse_args(argv)
+    args.reps = 1 if args.quick else 3
+    chosen = [s.strip() for s in args.only.split(",") if s.strip()]
+    unknown = [s for s in chosen if s not in SECTIONS]
+    if unknown:
+        print(f"python -m bench: error: --only: no section {unknown[0]!r} (sections: "
+              f"{', '.join(SECTIONS)})", file=sys.stderr)  # fmt: skip
+        return 2
+    results: dict[str, list[Figure]] = {}
+    for name in chosen:
+        t0 = time.perf_counter()
+        results[name] = SECTIONS[name](args)
+        print(f"{name}: {time.perf_counter() - t0:.0f} s", file=sys.stderr, flush=True)
+    info = machine()
+    args.out.mkdir(parents=True, exist_ok=True)
+    (args.out / "benchmarks.json").write_text(
+        json.dumps({"machine": info, "argv": argv, "results": results}, indent=1) + "\n"
+    )
+    text = markdown(results, info, argv)
+    (args.out / "BENCHMARKS-SUITE.md").write_text(text)
+    print(text)
+    return 0
