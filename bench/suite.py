@@ -29,7 +29,6 @@ import fdd_bench
 import peer_rotorpy
 import planning_bench
 import recording_bench
-import run_speed
 import scaling
 import wire_limit
 
@@ -47,32 +46,16 @@ def _fig(name: str, value: float | None, unit: str, aim: str, spread: str, what:
 
 def wire(reps: int) -> list[Figure]:
     """The bare pymavlink ping-pong and qball-ftc run, alternating."""
-    bare: dict[bool, list[float]] = {True: [], False: []}
-    speed: list[float] = []
-    fixed: list[float] = []
-    with tempfile.TemporaryDirectory() as tmp:
-        folder = Path(tmp)
-        files = {
-            d: run_speed.scenario_for(d, folder) for d in (run_speed.LONG_S, run_speed.SHORT_S)
-        }
-        for rep in range(reps):
-            for pinned in (True, False):
-                bare[pinned].append(wire_limit.ping_pong(10_000, pinned))
-            t = {
-                d: run_speed.timed_run(f, folder / f"o{rep}-{d:g}", True) for d, f in files.items()
-            }
-            x = (run_speed.LONG_S - run_speed.SHORT_S) / (
-                t[run_speed.LONG_S] - t[run_speed.SHORT_S]
-            )
-            speed.append(x)
-            fixed.append(t[run_speed.SHORT_S] - run_speed.SHORT_S / x)
-    limit = max(statistics.median(r) for r in bare.values())
+    m = wire_limit.measure(reps)
+    bare, speed, fixed = m["bare_one_cpu"], m["speed"], m["fixed_s"]
+    free = m["bare_free"]
+    limit = max(statistics.median(bare), statistics.median(free))
     periods = statistics.median(speed) / wire_limit.PERIOD_S
     return [
-        _fig("bare pymavlink ping-pong, one CPU", statistics.median(bare[True]), "exchanges/s", "",
-             f"[{min(bare[True]):.0f}, {max(bare[True]):.0f}]", "the wire limit, as run pins"),
-        _fig("bare pymavlink ping-pong, free", statistics.median(bare[False]), "exchanges/s", "",
-             f"[{min(bare[False]):.0f}, {max(bare[False]):.0f}]", "the wire limit, two CPUs"),
+        _fig("bare pymavlink ping-pong, one CPU", statistics.median(bare), "exchanges/s", "",
+             f"[{min(bare):.0f}, {max(bare):.0f}]", "the wire limit, as run pins"),
+        _fig("bare pymavlink ping-pong, free", statistics.median(free), "exchanges/s", "",
+             f"[{min(free):.0f}, {max(free):.0f}]", "the wire limit, two CPUs"),
         _fig("end to end, qball-ftc run, ftc+replan, recording", statistics.median(speed),
              "x real time", ">= 20", f"[{min(speed):.1f}, {max(speed):.1f}]",
              "paper-lab, 40 s against 2 s timed from outside"),
@@ -202,6 +185,13 @@ def machine() -> dict[str, Any]:
     }
 
 
+def _number(v: float) -> str:
+    """Three significant digits, without exponents: 9,790 / 266 / 6.25 / 0.105."""
+    if abs(v) >= 100:
+        return f"{v:,.0f}"
+    return f"{v:.3g}"
+
+
 def markdown(results: dict[str, list[Figure]], info: dict[str, Any], argv: list[str]) -> str:
     lines = [
         "# Benchmark suite",
@@ -215,7 +205,7 @@ def markdown(results: dict[str, list[Figure]], info: dict[str, Any], argv: list[
     ]
     for section, figs in results.items():
         for f in figs:
-            value = "-" if f["value"] is None else f"{f['value']:,.3g} {f['unit']}".strip()
+            value = "-" if f["value"] is None else f"{_number(f['value'])} {f['unit']}".strip()
             lines.append(
                 f"| {section} | {f['name']} | {value} | {f['aim']} | {f['spread']} | {f['what']} |"
             )

@@ -82,6 +82,23 @@ def ping_pong(exchanges: int, pinned: bool) -> float:
     return rate
 
 
+def measure(reps: int, exchanges: int = 10_000) -> dict[str, list[float]]:
+    """The bare pair (one CPU, free) and ``qball-ftc run`` alternating, ``reps`` times:
+    exchanges/s of the pair, and the run's speed-up and fixed cost (run_speed's way)."""
+    out: dict[str, list[float]] = {"bare_one_cpu": [], "bare_free": [], "speed": [], "fixed_s": []}
+    with tempfile.TemporaryDirectory() as tmp:
+        folder = Path(tmp)
+        files = {d: scenario_for(d, folder) for d in (LONG_S, SHORT_S)}
+        for rep in range(reps):
+            out["bare_one_cpu"].append(ping_pong(exchanges, True))
+            out["bare_free"].append(ping_pong(exchanges, False))
+            t = {d: timed_run(f, folder / f"o{rep}-{d:g}", True) for d, f in files.items()}
+            speed = (LONG_S - SHORT_S) / (t[LONG_S] - t[SHORT_S])
+            out["speed"].append(speed)
+            out["fixed_s"].append(t[SHORT_S] - SHORT_S / speed)
+    return out
+
+
 def main() -> int:
     if len(sys.argv) == 3 and sys.argv[1] == "--echo":
         echo(sys.argv[2])
@@ -90,22 +107,13 @@ def main() -> int:
     p.add_argument("--reps", type=int, default=5, help="repetitions (default 5)")
     p.add_argument("--exchanges", type=int, default=10_000, help="per ping-pong (10000)")
     args = p.parse_args()
-    bare: dict[bool, list[float]] = {True: [], False: []}
-    project: list[float] = []
-    with tempfile.TemporaryDirectory() as tmp:
-        folder = Path(tmp)
-        files = {d: scenario_for(d, folder) for d in (LONG_S, SHORT_S)}
-        for rep in range(args.reps):
-            for pinned in (True, False):
-                bare[pinned].append(ping_pong(args.exchanges, pinned))
-            t = {d: timed_run(f, folder / f"o{rep}-{d:g}", True) for d, f in files.items()}
-            project.append((LONG_S - SHORT_S) / PERIOD_S / (t[LONG_S] - t[SHORT_S]))
-    limit = max(statistics.median(r) for r in bare.values())  # the best the pair does
+    m = measure(args.reps, args.exchanges)
+    project = [x / PERIOD_S for x in m["speed"]]
+    limit = max(statistics.median(m["bare_one_cpu"]), statistics.median(m["bare_free"]))
     ours = statistics.median(project)
     print(f"bare pymavlink ping-pong, {args.exchanges} exchanges x {args.reps}:")
-    for pinned in (True, False):
-        r = bare[pinned]
-        label = "one CPU" if pinned else "free   "
+    for key, label in (("bare_one_cpu", "one CPU"), ("bare_free", "free   ")):
+        r = m[key]
         print(f"  {label}: median {statistics.median(r):7.0f} exchanges/s "
               f"[{min(r):.0f}, {max(r):.0f}]")  # fmt: skip
     print(
