@@ -64,7 +64,8 @@ def measure(reps: int) -> dict[str, Any]:
         ours.append(plant_rate())
         r = rotorpy_rate()
         if r is None:
-            return {"plant_x": statistics.median(ours), "rotorpy_x": None, "ratio": None}
+            return {"plant_x": statistics.median(ours), "plant_range": [min(ours), max(ours)],
+                    "rotorpy_x": None, "ratio": None}  # fmt: skip
         theirs.append(r)
     o, t = statistics.median(ours), statistics.median(theirs)
     return {

@@ -1,11 +1,15 @@
 """The benchmark suite (issue 13): the project against the wire limit and a peer, side by
 side, in one run; ``qball-ftc bench`` or ``python -m bench`` from a checkout.
 
-Each figure is a median over repetitions with its spread, each comparison a ratio of two
+Flights and whole commands are repeated (3 times, 1 with ``--quick``) and reported as
+the median with [min, max]; per-call figures (the core step, the estimator, the planner)
+are the median of thousands of calls with their p99. Each comparison is a ratio of two
 things measured in the same run. Writes ``DIR/BENCHMARKS-SUITE.md`` (the table and the
-machine) and ``DIR/benchmarks.json`` (every number).
+machine) and ``DIR/benchmarks.json`` (the figures), after every section.
 
-    OPENBLAS_NUM_THREADS=1 python -m bench [--out docs] [--quick] [--only NAME,...]
+    OPENBLAS_NUM_THREADS=1 python -m bench [--out out/bench] [--quick] [--only NAME,...]
+
+``--out docs`` refreshes the committed table (docs/BENCHMARKS-SUITE.md).
 """
 
 from __future__ import annotations
@@ -55,7 +59,7 @@ def wire(reps: int) -> list[Figure]:
         _fig("bare pymavlink ping-pong, one CPU", statistics.median(bare), "exchanges/s", "",
              f"[{min(bare):.0f}, {max(bare):.0f}]", "the wire limit, as run pins"),
         _fig("bare pymavlink ping-pong, free", statistics.median(free), "exchanges/s", "",
-             f"[{min(free):.0f}, {max(free):.0f}]", "the wire limit, two CPUs"),
+             f"[{min(free):.0f}, {max(free):.0f}]", "the wire limit, unpinned"),
         _fig("end to end, qball-ftc run, ftc+replan, recording", statistics.median(speed),
              "x real time", ">= 20", f"[{min(speed):.1f}, {max(speed):.1f}]",
              "paper-lab, 40 s against 2 s timed from outside"),
@@ -69,13 +73,16 @@ def wire(reps: int) -> list[Figure]:
 def peer(reps: int) -> list[Figure]:
     m = peer_rotorpy.measure(reps)
     what = f"{peer_rotorpy.DURATION_S:g} s of hover at 5 ms, in-process"
-    out = [_fig("plant physics + sensors", m["plant_x"], "simulated s/s", "", "", what)]
+    lo, hi = m["plant_range"]
+    out = [_fig("plant physics + sensors", m["plant_x"], "simulated s/s", "",
+                f"[{_number(lo)}, {_number(hi)}]", what)]  # fmt: skip
     if m["rotorpy_x"] is None:
         return [*out, _fig("RotorPy Multirotor", None, "simulated s/s", "", "", "not installed")]
+    lo, hi = m["rotorpy_range"]
     return [
         *out,
         _fig("RotorPy Multirotor (solve_ivp)", m["rotorpy_x"], "simulated s/s", "",
-             f"[{m['rotorpy_range'][0]:.0f}, {m['rotorpy_range'][1]:.0f}]", what),
+             f"[{_number(lo)}, {_number(hi)}]", what),
         _fig("plant / RotorPy", m["ratio"], "x", "", "", "same duration and step"),
     ]  # fmt: skip
 
@@ -106,7 +113,7 @@ def estimator(reps: int) -> list[Figure]:
         _fig("FDD step, vectorised", statistics.median(times[True]), "us", "",
              f"p99 {_p99(times[True]):.0f}", "12 s flight, motor 2 at 30 %"),
         _fig("FDD step vs plain filterpy (one call per sigma point)", ratio, "x", ">= 3", "",
-             f"identical estimates: largest difference {diff:.1e}"),
+             f"the estimates agree to {diff:.1e}"),
     ]  # fmt: skip
 
 
@@ -168,7 +175,8 @@ def machine() -> dict[str, Any]:
     except OSError:
         pass
     versions = {}
-    for name in ("qball-ftc", "numpy", "scipy", "pymavlink", "filterpy", "control", "mcap"):
+    names = ("qball-ftc", "numpy", "scipy", "pymavlink", "filterpy", "control", "slycot", "mcap")
+    for name in (*names, "rotorpy"):
         try:
             versions[name] = metadata.version(name)
         except metadata.PackageNotFoundError:
@@ -181,6 +189,7 @@ def machine() -> dict[str, Any]:
         else os.cpu_count(),
         "python": platform.python_version(),
         "platform": platform.platform(),
+        "OPENBLAS_NUM_THREADS": os.environ.get("OPENBLAS_NUM_THREADS"),
         "versions": versions,
     }
 
@@ -196,7 +205,8 @@ def markdown(results: dict[str, list[Figure]], info: dict[str, Any], argv: list[
     lines = [
         "# Benchmark suite",
         "",
-        f"`OPENBLAS_NUM_THREADS=1 python -m bench {' '.join(argv)}` on {info['date']}: "
+        f"`OPENBLAS_NUM_THREADS={info['OPENBLAS_NUM_THREADS'] or '(unset)'} python -m bench "
+        f"{' '.join(argv)}` on {info['date']}: "
         f"{info['cpu']}, {info['cpus']} CPUs, Python {info['python']}, "
         + ", ".join(f"{k} {v}" for k, v in info["versions"].items() if v),
         "",
@@ -215,7 +225,7 @@ def markdown(results: dict[str, list[Figure]], info: dict[str, Any], argv: list[
 def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else argv
     p = argparse.ArgumentParser(prog="python -m bench", description=__doc__.splitlines()[0])
-    p.add_argument("--out", type=Path, default=Path("docs"), metavar="DIR")
+    p.add_argument("--out", type=Path, default=Path("out/bench"), metavar="DIR")
     p.add_argument("--quick", action="store_true", help="one repetition each (a smoke run)")
     p.add_argument("--long", action="store_true", help="scaling up to 1000 s of flight")
     p.add_argument("--only", default=",".join(SECTIONS), help="sections, comma-separated")
@@ -223,21 +233,32 @@ def main(argv: list[str] | None = None) -> int:
     args.reps = 1 if args.quick else 3
     chosen = [s.strip() for s in args.only.split(",") if s.strip()]
     unknown = [s for s in chosen if s not in SECTIONS]
-    if unknown:
-        print(f"python -m bench: error: --only: no section {unknown[0]!r} (sections: "
-              f"{', '.join(SECTIONS)})", file=sys.stderr)  # fmt: skip
+    if unknown or not chosen:
+        which = f"no section {unknown[0]!r}" if unknown else "no section named"
+        print(f"python -m bench: error: --only: {which} (sections: {', '.join(SECTIONS)})",
+              file=sys.stderr)  # fmt: skip
         return 2
+    try:  # a folder that cannot take the results says so now, not after the measuring
+        args.out.mkdir(parents=True, exist_ok=True)
+        (args.out / "benchmarks.json").touch()
+    except OSError as exc:
+        print(f"python -m bench: error: --out {args.out}: {exc.strerror}", file=sys.stderr)
+        return 2
+    info = machine()
     results: dict[str, list[Figure]] = {}
     for name in chosen:
         t0 = time.perf_counter()
         results[name] = SECTIONS[name](args)
         print(f"{name}: {time.perf_counter() - t0:.0f} s", file=sys.stderr, flush=True)
-    info = machine()
-    args.out.mkdir(parents=True, exist_ok=True)
-    (args.out / "benchmarks.json").write_text(
+        _write(args.out, results, info, argv)  # a later section's crash loses no figure
+    print(markdown(results, info, argv))
+    return 0
+
+
+def _write(
+    out: Path, results: dict[str, list[Figure]], info: dict[str, Any], argv: list[str]
+) -> None:
+    (out / "benchmarks.json").write_text(
         json.dumps({"machine": info, "argv": argv, "results": results}, indent=1) + "\n"
     )
-    text = markdown(results, info, argv)
-    (args.out / "BENCHMARKS-SUITE.md").write_text(text)
-    print(text)
-    return 0
+    (out / "BENCHMARKS-SUITE.md").write_text(markdown(results, info, argv))

@@ -35,31 +35,37 @@ def design(p: ModelParams, weights: LqrWeights) -> LqrGains:
     """LQR with integral action on (39), by python-control (design once, never in the loop).
 
     python-control is imported here, not with the module: its import (scipy.signal,
-    matplotlib) is most of a companion's start-up, and a design read back from
-    :func:`design_key`'s cache (``cli/design_cache.py``) needs none of it."""
+    matplotlib) is 0.4 s of a companion's start-up, and a design read back from the
+    cache keyed by :func:`design_key` (``cli/design_cache.py``) needs none of it."""
     import control
 
-    m = linear_model(p)
-    sys = control.ss(m.A, m.B, np.eye(N_STATES), np.zeros((N_STATES, 4)))
-    Q, R = _weights(weights)
-    K, _, _ = control.lqr(sys, Q, R, integral_action=m.Cf)
+    A, B, Cf, Q, R = design_inputs(p, weights)
+    sys = control.ss(A, B, np.eye(N_STATES), np.zeros((N_STATES, 4)))
+    K, _, _ = control.lqr(sys, Q, R, integral_action=Cf)
     return gains_from(p, np.asarray(K))
 
 
-def _weights(weights: LqrWeights) -> tuple[np.ndarray, np.ndarray]:
-    return np.diag(np.concatenate([weights.q_state, weights.q_integral])), np.diag(weights.r_wrench)
+def design_inputs(
+    p: ModelParams, weights: LqrWeights
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """What :func:`design` hands python-control: A, B, C_f of (39), Q and R."""
+    m = linear_model(p)
+    Q = np.diag(np.concatenate([weights.q_state, weights.q_integral]))
+    return m.A, m.B, m.Cf, Q, np.diag(weights.r_wrench)
 
 
 def gains_from(p: ModelParams, K: np.ndarray) -> LqrGains:
     """The law's gains from the (4, 16) LQR gain on (x, xi)."""
+    if K.shape != (4, N_STATES + N_INTEGRATORS):
+        raise ValueError(f"an LQR gain is (4, {N_STATES + N_INTEGRATORS}), got {K.shape}")
     return LqrGains(K[:, :N_STATES].copy(), K[:, N_STATES:].copy(), linear_model(p).Cf)
 
 
 def design_key(p: ModelParams, weights: LqrWeights) -> str:
-    """A hash of everything :func:`design` reads: the design model (39) and the weights."""
-    m = linear_model(p)
+    """A hash of what :func:`design` hands python-control: another model or weight is
+    another key (the cache adds how it designs: this module's source, the solvers)."""
     h = hashlib.sha256()
-    for a in (m.A, m.B, m.Cf, *_weights(weights)):
+    for a in design_inputs(p, weights):
         h.update(np.ascontiguousarray(a, dtype=np.float64).tobytes())
         h.update(repr(a.shape).encode())
     return h.hexdigest()[:16]

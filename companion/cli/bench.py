@@ -24,11 +24,13 @@ def add_parser(sub: Any) -> None:
     p = sub.add_parser(
         "bench",
         help="the benchmark suite: the project against the wire limit and a peer",
-        description="Run bench/suite.py of the source checkout: every figure a median over "
-        "repetitions, every comparison measured side by side; writes DIR/BENCHMARKS-SUITE.md "
-        "and DIR/benchmarks.json.",
+        description="Run bench/suite.py of the source checkout: flights repeated and given as "
+        "medians, per-call figures as the median and p99 of many calls, every comparison "
+        "measured side by side; writes DIR/BENCHMARKS-SUITE.md and DIR/benchmarks.json.",
     )
-    p.add_argument("--out", default="docs", metavar="DIR", help="default %(default)s")
+    p.add_argument(
+        "--out", default="out/bench", metavar="DIR", help="default %(default)s (docs: the table)"
+    )
     p.add_argument("--quick", action="store_true", help="one repetition each (a smoke run)")
     p.add_argument("--long", action="store_true", help="scaling up to 1000 s of flight")
     p.add_argument("--only", metavar="NAME,...", help="sections: wire, peer, companion, ...")

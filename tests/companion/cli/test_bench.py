@@ -1,5 +1,6 @@
 """``qball-ftc bench``: the suite of the checkout runs a section and writes its table and
-its numbers (the figures themselves are docs/BENCHMARKS-SUITE.md's business)."""
+its figures (the figures themselves are docs/BENCHMARKS-SUITE.md's business: no test
+asserts on a speed)."""
 
 from __future__ import annotations
 
@@ -8,6 +9,8 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
 
 def bench(*args: str) -> subprocess.CompletedProcess[str]:
     cmd = [sys.executable, "-m", "companion.cli.main", "bench", *args]
@@ -15,21 +18,34 @@ def bench(*args: str) -> subprocess.CompletedProcess[str]:
 
 
 def test_a_section_writes_its_figures_as_a_table_and_as_json(tmp_path: Path) -> None:
-    done = bench("--only", "planner", "--quick", "--out", str(tmp_path))
+    done = bench("--only", "estimator", "--quick", "--out", str(tmp_path))
     assert done.returncode == 0, done.stderr
     data = json.loads((tmp_path / "benchmarks.json").read_text())
-    names = [f["name"] for f in data["results"]["planner"]]
-    assert names == ["t_f, closed form vs numeric", "moving-state re-plan incl. certificate"]
-    closed_vs_numeric, replan = data["results"]["planner"]
-    assert closed_vs_numeric["value"] > 1.0  # the closed form is the faster one
-    assert replan["unit"] == "ms" and replan["aim"] == "<= 0.2" and replan["value"] > 0
-    assert data["machine"]["cpus"] >= 1 and data["machine"]["versions"]["numpy"]
+    assert list(data["results"]) == ["estimator"]
+    vectorised, against = data["results"]["estimator"]
+    assert vectorised["name"] == "FDD step, vectorised" and vectorised["unit"] == "us"
+    assert against["aim"] == ">= 3" and against["what"].startswith("the estimates agree to")
+    assert float(against["what"].rsplit(" ", 1)[1]) < 1e-9  # the two filters agree
+    assert data["machine"]["versions"]["filterpy"] and data["argv"][:2] == ["--out", str(tmp_path)]
     table = (tmp_path / "BENCHMARKS-SUITE.md").read_text()
-    assert "| planner | moving-state re-plan incl. certificate |" in table
-    assert "python -m bench --out" in table  # the command that produced it
+    assert "| estimator | FDD step vs plain filterpy (one call per sigma point) |" in table
+    assert f"python -m bench --out {tmp_path}" in table  # the command that produced it
 
 
-def test_an_unknown_section_is_one_line(tmp_path: Path) -> None:
-    done = bench("--only", "warp-drive", "--out", str(tmp_path))
+@pytest.mark.parametrize(
+    ("args", "error"),
+    [
+        (("--only", "warp-drive"), "no section 'warp-drive'"),
+        (("--only", ","), "no section named"),
+    ],
+)
+def test_a_bad_section_is_one_line(tmp_path: Path, args: tuple[str, ...], error: str) -> None:
+    done = bench(*args, "--out", str(tmp_path))
     assert done.returncode == 2
-    assert "no section 'warp-drive'" in done.stderr and done.stderr.count("\n") == 1
+    assert error in done.stderr and done.stderr.count("\n") == 1
+
+
+def test_an_out_that_cannot_take_the_results_is_refused_before_measuring(tmp_path: Path) -> None:
+    (tmp_path / "a-file").write_text("")
+    done = bench("--only", "planner", "--out", str(tmp_path / "a-file" / "x"))
+    assert done.returncode == 2 and "--out" in done.stderr and done.stderr.count("\n") == 1

@@ -36,16 +36,31 @@ def test_another_model_or_weight_is_another_design(tmp_path: Path) -> None:
     assert len(list(tmp_path.glob("lqr-*.npy"))) == 3
 
 
+def _archive(path: Path, K: np.ndarray) -> None:
+    with path.open("wb") as fh:
+        np.savez(fh, K=K)
+
+
 def test_a_damaged_or_unwritable_cache_only_costs_a_design(tmp_path: Path) -> None:
+    want = design(P, W)
     cached_design(P, W, tmp_path)
     (path,) = tmp_path.glob("lqr-*.npy")
-    path.write_bytes(b"not an array")
-    assert np.array_equal(cached_design(P, W, tmp_path).K_x, design(P, W).K_x)
-    np.save(path, np.full((4, 16), np.nan))  # a file of the right shape but no design
-    assert np.array_equal(cached_design(P, W, tmp_path).K_x, design(P, W).K_x)
+    for damage in (
+        lambda: path.write_bytes(b""),  # a power cut before the data reached the disk
+        lambda: path.write_bytes(b"not an array"),
+        lambda: np.save(path, np.full((4, 16), np.nan)),  # the right shape, no design
+        lambda: np.save(path, np.zeros((3, 3))),
+        lambda: _archive(path, want.K_x),  # an archive, not an array
+    ):
+        damage()
+        got = cached_design(P, W, tmp_path)
+        assert np.array_equal(got.K_x, want.K_x) and np.array_equal(got.K_i, want.K_i)
+        K = np.load(path, allow_pickle=False)  # and the file holds the design again
+        assert np.array_equal(K, np.hstack([want.K_x, want.K_i]))
+    assert list(tmp_path.glob("*.tmp")) == []  # no half-written files left behind
     blocked = tmp_path / "a-file"
     blocked.write_text("")  # the cache folder cannot be made under a file
-    assert np.array_equal(cached_design(P, W, blocked / "cache").K_x, design(P, W).K_x)
+    assert np.array_equal(cached_design(P, W, blocked / "cache").K_x, want.K_x)
 
 
 def test_a_design_from_the_cache_needs_no_python_control(tmp_path: Path) -> None:
