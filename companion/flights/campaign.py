@@ -68,16 +68,21 @@ class Run:
 def load(path: str | Path) -> Campaign:
     """Read and validate a campaign file; every problem is a one-line :class:`ConfigError`."""
     path = Path(path)
-    try:
-        data = tomllib.loads(path.read_text(encoding="utf-8"))
-    except OSError as exc:
-        raise ConfigError(f"campaign {path}: cannot read ({exc.strerror})") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise ConfigError(f"campaign {path}: not valid TOML ({exc})") from None
+    data = read_toml(path, "campaign")
     try:
         return parse(data, path.parent, path.stem)
     except ConfigError as exc:
         raise ConfigError(f"campaign {path}: {exc}") from None
+
+
+def read_toml(path: Path, what: str) -> dict[str, Any]:
+    """A TOML file's tables, or a one-line :class:`ConfigError` naming ``what`` it is."""
+    try:
+        return tomllib.loads(path.read_text(encoding="utf-8"))
+    except OSError as exc:
+        raise ConfigError(f"{what} {path}: cannot read ({exc.strerror})") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(f"{what} {path}: not valid TOML ({exc})") from None
 
 
 def parse(data: dict[str, Any], folder: Path, default_name: str = "campaign") -> Campaign:
@@ -88,12 +93,7 @@ def parse(data: dict[str, Any], folder: Path, default_name: str = "campaign") ->
         raise ConfigError("base must name the base scenario file")
     base_path = Path(data["base"])
     base_path = base_path if base_path.is_absolute() else folder / base_path
-    try:
-        base = tomllib.loads(base_path.read_text(encoding="utf-8"))
-    except OSError as exc:
-        raise ConfigError(f"base {base_path}: cannot read ({exc.strerror})") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise ConfigError(f"base {base_path}: not valid TOML ({exc})") from None
+    base = read_toml(base_path, "base")
     keep_logs = data.get("keep_logs", False)
     if not isinstance(keep_logs, bool):
         raise ConfigError(f"keep_logs must be true or false, got {keep_logs!r}")
