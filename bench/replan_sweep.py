@@ -28,7 +28,7 @@ from _inprocess import fly
 from companion.model import ModelParams
 from companion.planning.planner import plan_rest_to_rest
 from companion.planning.quadrotor import Limits
-from companion.state import POSITION
+from companion.state import IPS, POSITION
 from sitl.faults import ScheduledFault
 
 VEHICLES = {  # name: (mass, theta_max, rho)
@@ -38,7 +38,14 @@ VEHICLES = {  # name: (mass, theta_max, rho)
 ONSETS = ("hover", 0.0, 0.25, 0.5, 0.75)  # hover: 1 s before the move; else share of t_f
 MOTORS = (1, 2, 3, 4)
 LOSSES = (0.2, 0.3, 0.4)
-MODES = ("ftc", "ftc+replan")
+# (label, mode, [companion] allocation): the third isolates what the allocation does
+VARIANTS = (
+    ("ftc", "ftc", None),
+    ("ftc+replan", "ftc+replan", None),
+    ("ftc+replan, paper allocation", "ftc+replan", "paper"),
+)
+MODES = tuple(v[0] for v in VARIANTS)
+SHIFT_TOL = 1e-6  # a yaw shift smaller than this (effective PWM) is not counted as given up
 START_AT_S, DURATION_S = 5.0, 20.0
 START, GOAL = (0.0, 0.0, -0.5), (-1.5, 0.0, -0.5)
 AFTER_TR_S = 0.2
@@ -46,9 +53,23 @@ GOAL_TOL_M = 0.05
 PWM_LIMIT = 0.05 - 1e-9  # at the limit counts as saturated, clipped or not
 
 
-def scenario_text(mass: float, theta: float, rho: float, reserve: float | None) -> str:
-    """The sweep's scenario; ``reserve`` sets ``[companion] pwm_reserve`` (None: default)."""
-    companion = "" if reserve is None else f"[companion]\npwm_reserve = {reserve}\n"
+def scenario_text(
+    mass: float,
+    theta: float,
+    rho: float,
+    reserve: float | None,
+    allocation: str | None = None,
+    yaw_share: float | None = None,
+) -> str:
+    """The sweep's scenario; ``reserve``, ``allocation`` and ``yaw_share`` set
+    ``[companion] pwm_reserve``, ``allocation`` and ``yaw_shift_share`` (None: defaults)."""
+    companion = "[companion]\n"
+    if reserve is not None:
+        companion += f"pwm_reserve = {reserve}\n"
+    if allocation is not None:
+        companion += f'allocation = "{allocation}"\n'
+    if yaw_share is not None:
+        companion += f"yaw_shift_share = {yaw_share}\n"
     return (
         f"""name = "sweep"
 duration_s = {DURATION_S}
@@ -74,28 +95,34 @@ def nominal_tf(mass: float, theta: float, rho: float) -> float:
     return plan_rest_to_rest(p, start, goal, lim).certificate.t_f_s
 
 
-def one(case: tuple[str, str, Any, int, float, float | None]) -> dict[str, Any]:
-    vehicle, mode, onset, motor, loss, reserve = case
+def one(case: tuple[str, str, Any, int, float, float | None, float | None]) -> dict[str, Any]:
+    vehicle, label, onset, motor, loss, reserve, yaw_share = case
+    _, mode, allocation = next(v for v in VARIANTS if v[0] == label)
     mass, theta, rho = VEHICLES[vehicle]
     t_f = nominal_tf(mass, theta, rho)
     at_s = START_AT_S - 1.0 if onset == "hover" else START_AT_S + float(onset) * t_f
     with tempfile.NamedTemporaryFile("w", suffix=".toml", delete=False) as fh:
-        fh.write(scenario_text(mass, theta, rho, reserve))
+        fh.write(scenario_text(mass, theta, rho, reserve, allocation, yaw_share))
     goal = np.array([GOAL[0], -GOAL[1], -GOAL[2]])
     sat_after = 0.0
+    yaw_given_up = 0.0
+    yaw_peak = 0.0
     last_far = 0.0
     final: list[float] = []
     t_r: list[float] = []
     replans: list[str] = []
 
     def on_step(out: Any, x: np.ndarray, t: float) -> None:
-        nonlocal sat_after, last_far
+        nonlocal sat_after, yaw_given_up, yaw_peak, last_far
         replans.extend(e.text for e in out.events if e.kind.value in ("replan", "continue"))
         if out.gamma_hat is not None and not t_r:
             t_r.append(t)
         at_limit = out.saturated[motor - 1] or out.pwm_norm[motor - 1] >= PWM_LIMIT
-        if t_r and t >= t_r[0] + AFTER_TR_S and at_limit:
-            sat_after += 0.005
+        if t_r and t >= t_r[0] + AFTER_TR_S:
+            sat_after += 0.005 * at_limit
+            yaw_given_up += 0.005 * (abs(out.yaw_shift) > SHIFT_TOL)
+        if t_r:
+            yaw_peak = max(yaw_peak, abs(float(np.degrees(x[IPS]))))
         err = float(np.linalg.norm(x[POSITION] - goal))
         if err > GOAL_TOL_M:
             last_far = t
@@ -108,13 +135,15 @@ def one(case: tuple[str, str, Any, int, float, float | None]) -> dict[str, Any]:
     hover_ok = (1.0 - loss) * 0.05 > ModelParams(mass_kg=mass).hover_pwm_norm
     return {
         "vehicle": vehicle,
-        "mode": mode,
+        "mode": label,
         "onset": onset,
         "motor": motor,
         "loss": loss,
         "hover_possible": hover_ok,
         "t_r_s": t_r[0] if t_r else None,
         "saturated_after_tr_s": sat_after,
+        "yaw_given_up_after_tr_s": yaw_given_up,
+        "yaw_peak_after_tr_deg": yaw_peak,
         "goal_reached": reached,
         "mission_time_s": last_far - START_AT_S if reached else None,
         "decisions": replans,
@@ -128,12 +157,13 @@ def main() -> int:
     ap.add_argument("--from-json", type=Path, default=None, help="tabulate a earlier run's records")
     ap.add_argument("--plot", type=Path, default=None, help="draw the per-case grid (PNG)")
     ap.add_argument("--pwm-reserve", type=float, default=None, help="override the default")
+    ap.add_argument("--yaw-shift-share", type=float, default=None, help="override the default")
     args = ap.parse_args()
     if args.from_json:
         rows = json.loads(args.from_json.read_text())
     else:
         cases = [
-            (v, m, o, mo, lo, args.pwm_reserve)
+            (v, m, o, mo, lo, args.pwm_reserve, args.yaw_shift_share)
             for v in VEHICLES
             for m in MODES
             for o in ONSETS
@@ -157,8 +187,9 @@ def _find(rows: list[dict[str, Any]], **key: object) -> dict[str, Any]:
 
 
 def grid(rows: list[dict[str, Any]]) -> str:
-    """Per case: ``.`` no saturation after t_r + 0.2 s, ``s`` saturated but goal reached,
-    ``X`` goal missed, ``-`` the damaged motor cannot hold hover; and where ftc+replan
+    """Per case: ``.`` goal reached and no saturation after t_r + 0.2 s, ``s`` saturated
+    but goal reached, ``x`` goal missed without saturating, ``X`` goal missed and
+    saturated, ``-`` the damaged motor cannot hold hover; and where ftc+replan
     is worse than ftc (more saturated time after t_r + 0.2 s, or a goal ftc reached)."""
     out = ["per case (motors 1-4, each: loss 0.2 0.3 0.4)"]
     worse = []
@@ -171,12 +202,13 @@ def grid(rows: list[dict[str, Any]]) -> str:
                     cell = ""
                     for lo in LOSSES:
                         r = _find(rows, vehicle=v, mode=m, onset=o, motor=mo, loss=lo)
+                        sat = r["saturated_after_tr_s"] > 0.0
                         if not r["hover_possible"]:
                             cell += "-"
-                        elif r["saturated_after_tr_s"] == 0.0:
-                            cell += "."
+                        elif r["goal_reached"]:
+                            cell += "s" if sat else "."
                         else:
-                            cell += "s" if r["goal_reached"] else "X"
+                            cell += "X" if sat else "x"
                         if m == "ftc+replan" and r["hover_possible"]:
                             f = _find(rows, vehicle=v, mode="ftc", onset=o, motor=mo, loss=lo)
                             more = r["saturated_after_tr_s"] > f["saturated_after_tr_s"] + 0.01
@@ -195,7 +227,9 @@ def plot(rows: list[dict[str, Any]], path: Path) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, axes = plt.subplots(2, 2, figsize=(11, 6.5), constrained_layout=True)
+    fig, axes = plt.subplots(
+        len(VEHICLES), len(MODES), figsize=(16, 6.5), constrained_layout=True, squeeze=False
+    )
     for i, v in enumerate(VEHICLES):
         for j, m in enumerate(MODES):
             ax = axes[i][j]
@@ -221,8 +255,9 @@ def plot(rows: list[dict[str, Any]], path: Path) -> None:
 
 def table(rows: list[dict[str, Any]]) -> str:
     lines = [
-        f"{'vehicle':<24} {'mode':<11} {'flights':>7} {'goal':>5} {'sat>tr+0.2':>10} "
-        f"{'sat s (sum)':>11} {'mission s (median)':>18} {'direct':>6} {'paper':>5}"
+        f"{'vehicle':<24} {'mode':<28} {'flights':>7} {'goal':>5} {'sat>tr+0.2':>10} "
+        f"{'sat s (sum)':>11} {'mission s (median)':>18} {'direct':>6} {'paper':>5} "
+        f"{'yaw given up s':>14} {'yaw peak deg (med/max)':>22}"
     ]
     for v in VEHICLES:
         for m in MODES:
@@ -232,11 +267,14 @@ def table(rows: list[dict[str, Any]]) -> str:
             times = [r["mission_time_s"] for r in goal]
             direct = sum("(direct)" in s for r in sel for s in r["decisions"])
             paper = sum("(paper)" in s for r in sel for s in r["decisions"])
+            yaw = [r["yaw_peak_after_tr_deg"] for r in sel]
             lines.append(
-                f"{v:<24} {m:<11} {len(sel):>7} {len(goal):>5} {len(sat):>10} "
+                f"{v:<24} {m:<28} {len(sel):>7} {len(goal):>5} {len(sat):>10} "
                 f"{sum(r['saturated_after_tr_s'] for r in sel):>11.2f} "
                 f"{float(np.median(times)) if times else float('nan'):>18.2f} "
-                f"{direct:>6} {paper:>5}"
+                f"{direct:>6} {paper:>5} "
+                f"{sum(r['yaw_given_up_after_tr_s'] for r in sel):>14.2f} "
+                f"{float(np.median(yaw)):>14.1f} / {max(yaw):>5.1f}"
             )
     return "\n".join(lines)
 

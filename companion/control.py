@@ -23,6 +23,9 @@ from companion.model import ModelParams
 from companion.planning.quadrotor import linear_model, unmixer
 from companion.state import ANGLES, N_STATES, POSITION, VELOCITY
 
+YAW_INTEGRATOR = 3  # the integrators follow the flat outputs (41): z, x, y, psi
+YAW_TORQUE = 3  # the wrench is (u_z, u_theta, u_phi, u_psi)
+
 
 @dataclass(frozen=True)
 class LqrGains:
@@ -107,10 +110,25 @@ class LqrController:
         err = x - x_ref
         self.xi = np.linalg.solve(self.gains.K_i, wrench_ff - self.gains.K_x @ err - wrench)
 
-    def integrate(self, x: np.ndarray, x_ref: np.ndarray, saturated: bool, dt_s: float) -> None:
-        """Advance the integrators one period, unless a motor is saturated (anti-windup)."""
+    def integrate(
+        self,
+        x: np.ndarray,
+        x_ref: np.ndarray,
+        saturated: bool,
+        dt_s: float,
+        yaw_given_up: float = 0.0,
+    ) -> None:
+        """Advance the integrators one period, unless a motor is saturated (anti-windup).
+
+        ``yaw_given_up``: the yaw torque the allocation did not deliver (N m, demanded
+        minus sent; 0 if none). The yaw integrator then holds if its step would ask for
+        more of it, and unwinds freely otherwise."""
         if not saturated:
-            self.xi = self.xi + dt_s * (self.gains.Cf @ (x - x_ref))
+            step = dt_s * (self.gains.Cf @ (x - x_ref))
+            more = -(self.gains.K_i @ step)[YAW_TORQUE]
+            if more * yaw_given_up > 0.0:
+                step[YAW_INTEGRATOR] = 0.0
+            self.xi = self.xi + step
 
 
 def saturate(pwm: np.ndarray, pwm_max: float) -> tuple[np.ndarray, np.ndarray]:

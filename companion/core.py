@@ -11,7 +11,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from companion.allocation import YAW_DIRECTION, allocate, ceiling, shift_window
 from companion.control import (
+    YAW_INTEGRATOR,
     ControlTerms,
     LqrController,
     LqrGains,
@@ -25,14 +27,16 @@ from companion.events import Event, EventKind
 from companion.fdd.diagnosis import Diagnoser, Diagnosis, Phase
 from companion.fdd.evidence import LINK_GOOD_SHARE, LINK_MIN_SHARE, LinkQuality
 from companion.fdd.ukf import Estimate, FaultEstimator
+from companion.heading import to_heading_frame
 from companion.mission import Mission
 from companion.model import ModelParams
 from companion.planning.quadrotor import feedforward_wrench, mixer, reference_state
 from companion.pwm import quantize
+from companion.replan_config import AllocationKind
 from companion.requests import GoTo, Land, Request, SetParam, StartRoute, Terminate, UploadRoute
 from companion.safety import CrashDetector
 from companion.scenario import CompanionScenario, Mode
-from companion.state import IDPH, IDTH, IPH, ITH, IZ, POSITION, VELOCITY
+from companion.state import IDPH, IDPS, IDTH, IPH, IPS, ITH, IZ, POSITION, VELOCITY
 from companion.tunables import BY_NAME
 
 COMPENSATING = (Mode.FTC, Mode.FTC_REPLAN)
@@ -52,6 +56,7 @@ class StepOutput:
     estimate: Estimate
     gamma_hat: tuple[float, float, float, float] | None  # the Γ̂ in force (None: none yet)
     events: tuple[Event, ...]
+    yaw_shift: float = 0.0  # the yaw-last allocation's shift (effective PWM; 0: none)
 
 
 def measured_flat_state(p: ModelParams, x: np.ndarray) -> np.ndarray:
@@ -126,14 +131,21 @@ class CompanionCore:
         wrench_ff = feedforward_wrench(p, derivs)
         due = self._due_diagnosis(t_s)
         if due is not None:  # t_r: compensate, hand over, decide on the reference
-            events.extend(self._reconfigure(t_s, due, x, x_ref, wrench_ff))
+            events.extend(self._reconfigure(t_s, due, x, derivs))
             derivs = self.mission.reference_at(t_s)
             x_ref = reference_state(p, derivs)
             wrench_ff = feedforward_wrench(p, derivs)
-        terms = self.controller.nominal(x, x_ref, wrench_ff)
+        xc, x_ref_c, ff_c = self._control_frame(x, derivs, x_ref, wrench_ff)
+        terms = self.controller.nominal(xc, x_ref_c, ff_c)
         pwm_cmd = terms.pwm_nom
+        yaw_shift = 0.0
         if self.gamma_hat is not None:
-            pwm_cmd = terms.pwm_nom / np.asarray(self.gamma_hat)  # (33)-(34): u_i = u_nom,i / γ̂_i
+            pwm_nom = terms.pwm_nom
+            if self._yaw_last:  # beyond the paper: yaw given up before a motor's ceiling
+                window = shift_window(float(x[IPS]), float(x[IDPS]), self._yaw_limit_rad)
+                alloc = allocate(pwm_nom, np.asarray(self.gamma_hat), self._ceiling, *window)
+                pwm_nom, yaw_shift = alloc.pwm_nom, alloc.yaw_shift
+            pwm_cmd = pwm_nom / np.asarray(self.gamma_hat)  # (33)-(34): u_i = u_nom,i / γ̂_i
         if self.mission.landing and self.cut is None and self._landed(t_s, x):
             self.cut = "landed"
             events.append(Event(t_s, EventKind.LANDED, "landed: motors stopped"))
@@ -147,7 +159,8 @@ class CompanionCore:
         self.estimator.commanded(pwm)
         self._last_pwm = pwm
         hold = bool(clipped.any()) or self.motors_stopped  # anti-windup, or stopped
-        self.controller.integrate(x, x_ref, hold, min(max(dt, 0.0), MAX_INTEGRATION_STEP_S))
+        dt_int = min(max(dt, 0.0), MAX_INTEGRATION_STEP_S)
+        self.controller.integrate(xc, x_ref_c, hold, dt_int, -yaw_shift * self._yaw_gain)
         return StepOutput(
             t_s,
             pwm,
@@ -159,7 +172,30 @@ class CompanionCore:
             est,
             self.gamma_hat,
             tuple(events),
+            yaw_shift,
         )
+
+    @property
+    def _yaw_last(self) -> bool:
+        """The yaw-last allocation is in force (ftc+replan, from t_r on)."""
+        return (
+            self.mode is Mode.FTC_REPLAN
+            and self.gamma_hat is not None
+            and self.scenario.replan.allocation is AllocationKind.YAW_LAST
+        )
+
+    @property
+    def _yaw_gain(self) -> float:
+        """Yaw torque (N m) per unit of the allocation's shift: (37) along (1, 1, -1, -1)."""
+        return float((mixer(self.params) @ YAW_DIRECTION)[3])
+
+    @property
+    def _yaw_limit_rad(self) -> float:
+        return math.radians(self.scenario.replan.yaw_limit_deg)
+
+    @property
+    def _ceiling(self) -> float:
+        return ceiling(self.params.pwm_max_norm, self.scenario.replan.pwm_reserve)
 
     @property
     def motors_stopped(self) -> bool:
@@ -215,34 +251,56 @@ class CompanionCore:
         return d
 
     def _reconfigure(
-        self, t_s: float, d: Diagnosis, x: np.ndarray, x_ref: np.ndarray, wrench_ff: np.ndarray
+        self, t_s: float, d: Diagnosis, x: np.ndarray, derivs: np.ndarray
     ) -> list[Event]:
         """t_r: apply the compensation and, in ftc+replan, decide on the reference."""
         self._applied = d
         self.gamma_hat = d.gamma
         if self.scenario.bumpless:
             # The feedback has already been fighting the fault; hand over without a jump.
-            self._hand_over(x, x_ref, wrench_ff)
+            self._hand_over(x, derivs)
         gamma = ", ".join(f"{g:.2f}" for g in d.gamma)
         events = [Event(t_s, EventKind.FTC_ON, f"FTC on: gamma_hat {gamma}")]
         if self.mode is not Mode.FTC_REPLAN:
             return events
         mission = self.mission
         mission.gamma = d.gamma  # every plan from now on is made under (30)
+        if self._yaw_last:
+            mission.yaw_shift_max = self.scenario.replan.yaw_shift_share * self.params.pwm_max_norm
         if mission.pending:  # diagnosed before the move: plan it under (30) from the start
             self.replanned = True
             events.append(
                 Event(t_s, EventKind.REPLAN, "re-plan: the move will be planned under (30)")
             )
-        events.append(self._decide(t_s, x, x_ref))
+        events.append(self._decide(t_s, x, reference_state(self.params, derivs)))
         return events
 
-    def _hand_over(self, x: np.ndarray, x_ref: np.ndarray, wrench_ff: np.ndarray) -> None:
+    def _control_frame(
+        self, x: np.ndarray, derivs: np.ndarray, x_ref: np.ndarray, wrench_ff: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """State, reference state and feed-forward as the LQR takes them: turned into the
+        heading frame while the yaw-last allocation lets the vehicle yaw."""
+        if not self._yaw_last:
+            return x, x_ref, wrench_ff
+        xh, dh = to_heading_frame(x, derivs)
+        return xh, reference_state(self.params, dh), feedforward_wrench(self.params, dh)
+
+    def _hand_over(self, x: np.ndarray, derivs: np.ndarray) -> None:
         """Bumpless transfer: the integrators take the nominal wrench that, compensated by
         the Γ̂ now in force, repeats the last PWM sent."""
         assert self.gamma_hat is not None
-        target = mixer(self.params) @ (np.asarray(self.gamma_hat) * self._last_pwm)
-        self.controller.retarget(x, x_ref, wrench_ff, target)
+        p = self.params
+        target = mixer(p) @ (np.asarray(self.gamma_hat) * self._last_pwm)
+        yaw = float(self.controller.xi[YAW_INTEGRATOR])
+        xc, x_ref, ff = self._control_frame(
+            x, derivs, reference_state(p, derivs), feedforward_wrench(p, derivs)
+        )
+        self.controller.retarget(xc, x_ref, ff, target)
+        if self._yaw_last:
+            # Yaw is not handed over: what the fault did to yaw before t_r (the yaw torque of
+            # a weak motor) would stay in the integrator as a bias that only the damaged
+            # motor's pair can unwind, and the allocation gives that pair's room to thrust.
+            self.controller.xi[YAW_INTEGRATOR] = yaw
 
     def _decide(self, t_s: float, x: np.ndarray, x_ref: np.ndarray) -> Event:
         """(28) with the feedback on the remaining reference; continue or re-plan."""
@@ -277,9 +335,10 @@ class CompanionCore:
         mission.replace_from(t_s, dec.segments)
         if dec.from_measured and self.scenario.bumpless:  # to the new reference, no jump
             now = mission.reference_at(t_s)
-            self._hand_over(x, reference_state(p, now), feedforward_wrench(p, now))
+            self._hand_over(x, now)
         self.replanned = True
-        self._t_frep_s = c.t_f_s
+        if not mission.pending:  # a re-plan of the hold before the move is not the move's
+            self._t_frep_s = c.t_f_s
         assert dec.strategy is not None and dec.arrival_s is not None
         stop = ""
         if dec.stop is not None:

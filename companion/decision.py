@@ -134,15 +134,43 @@ def decide(
 ) -> Decision:
     """Continue or re-plan at ``sit.t_r_s`` under the post-fault bounds ``post`` (which
     carry the reserve: the check and every new plan keep it)."""
-    cert = check_with_feedback(p, sit, post)
+    cert = check_with_feedback(p, sit, replace(post, yaw_shift_max=0.0))  # (28) motor by motor
     if holds(cert):
         return Decision(False, "(28) holds with the feedback", (), cert, None, None)
     worst = min(cert.margins, key=lambda k: cert.margins[k])
     why = f"(28) fails: {worst} short by {-cert.margins[worst]:.4g}"
-    options: list[tuple[float, Strategy, tuple[Segment, ...], Plan]] = []
+    post = replace(post, grace_s=START_GRACE_S)  # from the measured state, maybe outside
+    # With yaw free, the shift the plans count on; if none fits, twice that (the yaw-last
+    # allocation then has less left for the feedback, but a re-plan beats continuing).
+    shifts = (post.yaw_shift_max, 2.0 * post.yaw_shift_max) if post.yaw_free else (0.0,)
+    failures: list[str] = []
+    for shift in shifts:
+        options, why_not, stop_cert = _options(
+            p, cfg, sit, goal_xyz, replace(post, yaw_shift_max=shift)
+        )
+        failures += [f"{f} (yaw shift {shift:.4f})" if post.yaw_free else f for f in why_not]
+        if options:
+            break
+    else:
+        raise InfeasibleError(f"{why}; no re-plan is feasible ({'; '.join(failures)})")
+    arrival, strategy, segments, plan = min(options, key=lambda o: o[0])
+    new = replace(plan.certificate, feedback=cert.feedback)
+    from_measured = strategy is Strategy.DIRECT or cfg.stop is StopKind.LEAST_SNAP
+    stop = stop_cert if strategy is Strategy.PAPER else None
+    return Decision(True, why, segments, new, arrival, strategy, from_measured, stop)
+
+
+Option = tuple[float, Strategy, tuple[Segment, ...], Plan]
+
+
+def _options(
+    p: ModelParams, cfg: ReplanConfig, sit: Situation, goal_xyz: np.ndarray, post: Limits
+) -> tuple[list[Option], list[str], Certificate | None]:
+    """The feasible re-plans under ``post`` (arrival, strategy, segments, plan), why the
+    others are not, and the least-snap stop's certificate if the paper's way is one."""
+    options: list[Option] = []
     failures = []
     t_r = sit.t_r_s
-    post = replace(post, grace_s=START_GRACE_S)  # from the measured state, maybe outside
     if cfg.strategy in (Strategy.AUTO, Strategy.DIRECT):
         try:
             plan = plan_from_state(p, t_r, sit.measured, goal_xyz, post, widen=True)
@@ -159,13 +187,7 @@ def decide(
             failures.append(f"paper: {exc}")
         else:
             options.append((arrival, Strategy.PAPER, segments, plan))
-    if not options:
-        raise InfeasibleError(f"{why}; no re-plan is feasible ({'; '.join(failures)})")
-    arrival, strategy, segments, plan = min(options, key=lambda o: o[0])
-    new = replace(plan.certificate, feedback=cert.feedback)
-    from_measured = strategy is Strategy.DIRECT or cfg.stop is StopKind.LEAST_SNAP
-    stop = stop_cert if strategy is Strategy.PAPER else None
-    return Decision(True, why, segments, new, arrival, strategy, from_measured, stop)
+    return options, failures, stop_cert
 
 
 def _paper_way(

@@ -23,7 +23,7 @@ from companion.frames import ned_to_xyz, xyz_to_ned
 from companion.model import ModelParams
 from companion.planning.certificate import certify
 from companion.planning.planner import Plan, plan_from_state, plan_rest_to_rest
-from companion.planning.quadrotor import Limits, reserve_share
+from companion.planning.quadrotor import Limits, reserve_share, rho_for_hover
 from companion.planning.stop import plan_stop
 from companion.planning.trajectory import Trajectory, rest_to_rest_trajectory
 from companion.requests import Waypoint
@@ -43,6 +43,7 @@ class Mission:
         self.params = p
         self.spec = spec
         self.pwm_reserve = pwm_reserve  # share kept for the feedback in plans under (30)
+        self.yaw_shift_max = 0.0  # plans under (30) may count on the yaw-last allocation
         start = np.array(ned_to_xyz(*spec.start_ned_m))
         self.start_xyz = start
         self.segments: list[Segment] = [
@@ -66,12 +67,17 @@ class Mission:
     def limits(self, gamma: Gamma | None = None) -> Limits:
         """The plan bounds under ``gamma`` (default: the Γ̂ in force); a plan under a
         diagnosed fault, (30), keeps ``pwm_reserve`` of every motor's range for the
-        feedback, a nominal plan does not (the paper's (29))."""
+        feedback, a nominal plan does not (the paper's (29)); with ``yaw_shift_max``
+        it is bounded on what the motors deliver with yaw given up (``Limits.yaw_free``)."""
         s = self.spec
         gamma = self.gamma if gamma is None else gamma
         limits = Limits(math.radians(s.theta_max_deg), math.radians(s.phi_max_deg), s.rho, gamma)
         if min(gamma) < 1.0:
-            limits = replace(reserve_share(self.params, limits, self.pwm_reserve), tilt=True)
+            limits = replace(
+                reserve_share(self.params, rho_for_hover(self.params, limits), self.pwm_reserve),
+                tilt=True,
+                yaw_shift_max=self.yaw_shift_max,
+            )
         return limits
 
     def active(self, t_s: float) -> Segment:

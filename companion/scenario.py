@@ -19,7 +19,7 @@ from companion.fdd.config import UkfConfig
 from companion.fdd.diagnosis import DiagnosisConfig
 from companion.lqr_weights import LqrWeights
 from companion.model import ModelParams
-from companion.replan_config import ReplanConfig, StopKind, Strategy
+from companion.replan_config import AllocationKind, ReplanConfig, StopKind, Strategy
 from companion.safety import CrashRule
 
 TOP_LEVEL = {
@@ -165,6 +165,9 @@ COMPANION_FIELDS = (
     "bumpless",
     "pwm_reserve",
     "stop",
+    "allocation",
+    "yaw_shift_share",
+    "yaw_limit_deg",
     "crash",
 )
 
@@ -201,7 +204,18 @@ def _replan(comp: dict[str, Any]) -> ReplanConfig:
     stop = _choice(StopKind, comp, "stop", StopKind.LEAST_SNAP.value)
     if omega <= 0 or hold < 0:
         raise ConfigError("[companion] stop_omega_radps must be > 0, replan_hold_s >= 0")
-    return ReplanConfig(strategy, omega, hold, reserve, stop)
+    allocation = _choice(AllocationKind, comp, "allocation", AllocationKind.YAW_LAST.value)
+    share = _number(
+        comp, "yaw_shift_share", "[companion] yaw_shift_share", ReplanConfig.yaw_shift_share
+    )
+    if not 0.0 <= share < 1.0:
+        raise ConfigError(f"[companion] yaw_shift_share must be in [0, 1), got {share}")
+    yaw_limit = _number(
+        comp, "yaw_limit_deg", "[companion] yaw_limit_deg", ReplanConfig.yaw_limit_deg
+    )
+    if not 0.0 <= yaw_limit <= 180.0:
+        raise ConfigError(f"[companion] yaw_limit_deg must be in [0, 180], got {yaw_limit}")
+    return ReplanConfig(strategy, omega, hold, reserve, stop, allocation, share, yaw_limit)
 
 
 def _positive_fields(cls: Any, values: dict[str, Any], where: str) -> Any:

@@ -180,7 +180,7 @@ def table(results: dict[str, Any]) -> str:
         f"{'mode':<11} {'goal':<5} {'mission s':>9} {'final cm':>8} {'rmse cm':>7} "
         f"{'peak PWM (1..4)':<31} {'sat s (1..4)':<23} {'sat after t_r s':<23} "
         f"{'detect s':>8} {'motor':>5} "
-        f"{'w est':>6} {'replan':>6}"
+        f"{'w est':>6} {'replan':>6} {'yaw given up s':>14} {'peak yaw deg':>12}"
     )
     lines = [head, "-" * len(head)]
     for mode, r in results.items():
@@ -195,6 +195,7 @@ def table(results: dict[str, Any]) -> str:
             f"{' '.join(f'{v:.2f}' for v in r['saturated_time_s']):<23} "
             f"{_sat_after(r.get('saturated_after_tr_s')):<23} "
             f"{_fmt(r['detected_at_s'], '8.3f')} {_fmt(r['diagnosed_motor'], '5d')} "
-            f"{_fmt(r['loss_estimate'], '6.3f')} {'yes' if r['replanned'] else 'no':>6}"
+            f"{_fmt(r['loss_estimate'], '6.3f')} {'yes' if r['replanned'] else 'no':>6} "
+            f"{_fmt(r.get('yaw_given_up_s'), '14.2f')} {_fmt(r.get('peak_yaw_deg'), '12.1f')}"
         )
     return "\n".join(lines)

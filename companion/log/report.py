@@ -44,7 +44,7 @@ def _series(log: Path) -> dict[str, Any]:
     ):
         d = m.json()
         if m.topic == "/vehicle/state":
-            state.append([d["t_s"], *d["pos_ned_m"], d["rpy_rad"][1]])
+            state.append([d["t_s"], *d["pos_ned_m"], d["rpy_rad"][1], d["rpy_rad"][2]])
         elif m.topic == "/companion/reference":
             ref.append([d["t_s"], *d["pos_ned_m"], d["pitch_rad"]])
         elif m.topic == "/companion/control":
@@ -116,7 +116,8 @@ def _theta_bound_deg(scenario: dict[str, Any]) -> float:
 
 
 def _draw_state(axes: Any, s: dict[str, Any], theta_max_deg: float) -> None:
-    """Height, pitch and north position against the reference (the paper's Figs. 4-6)."""
+    """Height, pitch (and yaw) and north position against the reference (the paper's
+    Figs. 4-6)."""
     st, rf = s["state"], s["ref"]
     ax = axes[0]
     ax.plot(st[:, 0], -st[:, 3], label="height")
@@ -125,11 +126,13 @@ def _draw_state(axes: Any, s: dict[str, Any], theta_max_deg: float) -> None:
     ax = axes[1]
     ax.plot(st[:, 0], np.degrees(st[:, 4]), label="pitch")
     ax.plot(rf[:, 0], np.degrees(rf[:, 4]), "--", label="reference")
+    # The yaw, which the yaw-last allocation gives up while a motor has no room (SPEC 3.5).
+    ax.plot(st[:, 0], np.degrees(st[:, 5]), lw=0.8, color="tab:gray", label="yaw")
     for sign in (1, -1):
         ax.axhline(
             sign * theta_max_deg, color="k", lw=0.8, ls=":", label="bound" if sign > 0 else None
         )
-    ax.set_ylabel("deg (MAVLink pitch)")
+    ax.set_ylabel("deg (MAVLink pitch, yaw)")
     ax = axes[2]
     ax.plot(st[:, 0], st[:, 1], label="north")
     ax.plot(rf[:, 0], rf[:, 1], "--", label="reference")

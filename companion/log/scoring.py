@@ -14,7 +14,7 @@ import numpy as np
 
 from companion.core import StepOutput
 from companion.events import EventKind
-from companion.state import ITH, POSITION
+from companion.state import IPS, ITH, POSITION
 
 GOAL_TOLERANCE_M = 0.05
 FINAL_WINDOW_S = 0.25
@@ -39,6 +39,8 @@ class Metrics:
     t_r_s: float | None = None  # the first period with the compensation in force
     saturated_after_tr_s: np.ndarray = field(default_factory=lambda: np.zeros(4))
     crashed: bool = False  # the crash rule fired (SPEC 4)
+    yaw_given_up_s: float = 0.0  # the yaw-last allocation shifted the commands (SPEC 3.5)
+    peak_yaw_rad: float = 0.0
     _w_true: dict[int, float] = field(default_factory=dict)
 
     def add(self, out: StepOutput, x: np.ndarray, goal_xyz: np.ndarray) -> None:
@@ -51,6 +53,8 @@ class Metrics:
             self.t_r_s = out.t_s
         if self.t_r_s is not None:
             self.saturated_after_tr_s += self.dt_s * at_limit
+        self.yaw_given_up_s += self.dt_s * (out.yaw_shift != 0.0)
+        self.peak_yaw_rad = max(self.peak_yaw_rad, abs(float(x[IPS])))
         pos = x[POSITION]
         if out.t_s >= self.start_at_s:
             err = float(np.linalg.norm(pos - out.reference[0]))
@@ -105,4 +109,6 @@ class Metrics:
             "max_height_error_m": self.max_height_err_m,
             "steps": self.steps,
             "crashed": self.crashed,
+            "yaw_given_up_s": round(self.yaw_given_up_s, 6),
+            "peak_yaw_deg": math.degrees(self.peak_yaw_rad),
         }

@@ -10,7 +10,14 @@ import numpy as np
 
 from companion.model import ModelParams
 from companion.planning.extrema import Extrema, extrema
-from companion.planning.quadrotor import Limits, grace_tau, signal_rows
+from companion.planning.quadrotor import (
+    YAW_PAIRS,
+    Limits,
+    grace_tau,
+    pair_bounds,
+    pair_name,
+    signal_rows,
+)
 from companion.planning.trajectory import Trajectory
 
 MARGIN_ROUNDOFF = 1e-9  # a binding bound's margin is zero up to the search tolerance
@@ -64,6 +71,8 @@ class Certificate:
     rho: float
     pwm_reserve: tuple[float, ...] = (0.0, 0.0, 0.0, 0.0)  # kept for the feedback (SPEC 3.5)
     grace_s: float = 0.0  # the bounds (and so the peaks and margins) hold from here on
+    yaw_shift_max: float = 0.0  # the yaw-last allocation's shift the plan counts on
+    rho_pwm: tuple[float, ...] | None = None  # rho per motor's PWM bound, if not all rho
     # The tracking error and feedback the decision counted at t_r: for a re-plan, those of
     # the reference it gave up (the new one starts at the measured state).
     feedback: FeedbackCheck | None = None
@@ -86,6 +95,10 @@ class Certificate:
                 f"{self.pwm_upper_bound[i]:.5f}"
                 f"     {self.margins[f'motor {i + 1} upper']:+.5f}"
             )
+        pairs = [k for k in self.margins if k.startswith("motors ")]
+        if pairs:  # yaw free: peaks at zero yaw torque, margins with the shift
+            lines.append(f"yaw shift up to {self.yaw_shift_max:.5f}; pairs:")
+            lines += [f"  {k:<18} {self.margins[k]:+.5f}" for k in pairs]
         lines += [
             "",
             f"pitch  peak {self.peak_pitch_deg:6.2f} deg at {self.peak_pitch_t_s:.3f} s   "
@@ -108,9 +121,10 @@ def margins_and_peaks(
     hover = p.hover_pwm_norm
     hi, lo = limits.pwm_hi(p), limits.pwm_lo(p)
     if T <= 0.0:
-        ext = Extrema(
-            np.r_[np.full(4, hover), 0, 0], np.zeros(6), np.r_[np.full(4, hover), 0, 0], np.zeros(6)
-        )
+        rest = np.r_[np.full(4, hover), 0, 0]
+        if limits.yaw_free:
+            rest = np.r_[rest, [hover * (1.0 + s) for _, _, s in YAW_PAIRS]]
+        ext = Extrema(rest, np.zeros(rest.size), rest, np.zeros(rest.size))
     elif ext is None:
         ext = extrema(signal_rows(p, traj.coeffs, T, limits))
     pwm_max, pwm_min = ext.max_value[:4], ext.min_value[:4]
@@ -122,9 +136,15 @@ def margins_and_peaks(
     th, th_t = _abs_peak(ext, 4, T)
     ph, ph_t = _abs_peak(ext, 5, T)
     margins = {}
+    c = limits.yaw_shift_max  # 0 unless yaw free: then the yaw pairs bind too
     for i in range(4):
-        margins[f"motor {i + 1} upper"] = float(hi[i] - pwm_max[i])
-        margins[f"motor {i + 1} lower"] = float(pwm_min[i] - lo[i])
+        margins[f"motor {i + 1} upper"] = float(hi[i] + c - pwm_max[i])
+        margins[f"motor {i + 1} lower"] = float(pwm_min[i] - lo[i] + c)
+    if limits.yaw_free:
+        pair_hi, pair_lo = pair_bounds(hi, lo)
+        for k in range(len(YAW_PAIRS)):
+            margins[f"{pair_name(k)} upper"] = float(pair_hi[k] - ext.max_value[6 + k])
+            margins[f"{pair_name(k)} lower"] = float(ext.min_value[6 + k] - pair_lo[k])
     margins["pitch"] = degrees(limits.rho * limits.theta_max_rad - th)
     margins["roll"] = degrees(limits.rho * limits.phi_max_rad - ph)
     margins = {k: 0.0 if abs(v) < MARGIN_ROUNDOFF else v for k, v in margins.items()}
@@ -172,6 +192,8 @@ def certify(
         rho=limits.rho,
         pwm_reserve=tuple(limits.pwm_reserve),
         grace_s=limits.grace_s,
+        yaw_shift_max=limits.yaw_shift_max,
+        rho_pwm=limits.rho_pwm,
         **info,
     )
 

@@ -22,6 +22,7 @@ from companion.planning.quadrotor import (
     check_hover_feasible,
     closed_form_candidates,
     expected_signals,
+    pair_bounds,
     signal_rows,
 )
 from companion.planning.search import smallest_feasible
@@ -40,16 +41,24 @@ class Plan:
 
 
 class _Bounds:
-    """Every bound as ``sign * row <= bound``, normalised: 8 PWM sides, then +-theta, +-phi."""
-
-    ROW = np.array([0, 1, 2, 3, 0, 1, 2, 3, 4, 4, 5, 5])
-    SIGN = np.array([1.0] * 4 + [-1.0] * 4 + [1.0, -1.0, 1.0, -1.0])
+    """Every bound as ``sign * row <= bound``, normalised: 8 PWM sides, then +-theta, +-phi
+    (with ``yaw_free``, the PWM sides widened by the shift and the yaw pairs' 12 sides)."""
 
     def __init__(self, p: ModelParams, limits: Limits) -> None:
         th, ph = limits.rho * limits.theta_max_rad, limits.rho * limits.phi_max_rad
-        self.bound = np.concatenate([limits.pwm_hi(p), -limits.pwm_lo(p), [th, th, ph, ph]])
+        hi, lo = limits.pwm_hi(p), limits.pwm_lo(p)
+        pwm = np.arange(4)
+        if limits.yaw_free:  # each motor within the shift of its range, and the yaw pairs
+            pair_hi, pair_lo = pair_bounds(hi, lo)
+            c = limits.yaw_shift_max
+            hi, lo = np.r_[hi + c, pair_hi], np.r_[lo - c, pair_lo]
+            pwm = np.r_[pwm, 6 + np.arange(len(pair_hi))]
+        n_pwm = pwm.size
+        self.ROW = np.concatenate([pwm, pwm, [4, 4, 5, 5]])
+        self.SIGN = np.array([1.0] * n_pwm + [-1.0] * n_pwm + [1.0, -1.0, 1.0, -1.0])
+        self.bound = np.concatenate([hi, -lo, [th, th, ph, ph]])
         self.scale = np.array(
-            [p.pwm_max_norm] * 8 + [limits.theta_max_rad] * 2 + [limits.phi_max_rad] * 2
+            [p.pwm_max_norm] * (2 * n_pwm) + [limits.theta_max_rad] * 2 + [limits.phi_max_rad] * 2
         )
 
     def worst(self, e: Extrema) -> tuple[float, int, float]:

@@ -125,6 +125,15 @@ def feedforward_wrench(p: ModelParams, derivs: np.ndarray) -> np.ndarray:
 class Limits:
     """Bounds of a plan: PWM range scaled by gamma (30) and rho (Section 3.4), angle bounds.
 
+    With ``yaw_shift_max`` > 0 (``yaw_free``) the bounds are on what the motors can deliver
+    of thrust, pitch and roll torque with yaw given up (the yaw-last allocation,
+    ``companion/allocation.py``): the expected PWM at zero yaw torque may leave a motor's
+    range as long as a shift ``c (1, 1, -1, -1)`` with ``|c| <= yaw_shift_max`` brings all
+    four back. That holds exactly when each motor is within ``yaw_shift_max`` of its range
+    and the :data:`YAW_PAIRS` sums and differences stay inside theirs. The bound on the
+    shift bounds the yaw torque a plan leaves undelivered, and so how far it lets the
+    vehicle yaw: ``4 K K_psi c / J3`` of yaw acceleration at most.
+
     ``pwm_reserve`` (normalised PWM per motor) is taken off each upper bound and left to
     the feedback: a plan under these limits promises its feed-forward stays that far
     below ``rho gamma_i u_max`` (SPEC 3.5, beyond the paper). With ``tilt`` the expected
@@ -140,12 +149,42 @@ class Limits:
     pwm_reserve: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.0)
     tilt: bool = False  # count the thrust a tilt costs (36), not only the linear (38)
     grace_s: float = 0.0  # the bounds hold from this long after the start of the plan on
+    yaw_shift_max: float = 0.0  # the yaw-last allocation's shift a plan may count on
+    rho_pwm: tuple[float, float, float, float] | None = None  # rho per motor's PWM (None: rho)
+
+    @property
+    def yaw_free(self) -> bool:
+        return self.yaw_shift_max > 0.0
 
     def pwm_hi(self, p: ModelParams) -> np.ndarray:
-        return self.rho * np.asarray(self.gamma) * p.pwm_max_norm - np.asarray(self.pwm_reserve)
+        return self.top(p) - np.asarray(self.pwm_reserve)
+
+    def top(self, p: ModelParams) -> np.ndarray:
+        """``rho gamma_i u_max`` per motor: the post-fault range (30) before the reserve."""
+        rho = self.rho if self.rho_pwm is None else np.asarray(self.rho_pwm)
+        return rho * np.asarray(self.gamma) * p.pwm_max_norm
 
     def pwm_lo(self, p: ModelParams) -> np.ndarray:
         return np.zeros(4)
+
+
+# Yaw-free bounds: u + c (1, 1, -1, -1) fits [lo, hi] for some c exactly when every pair of
+# the intervals c must lie in meets (intervals on a line: pairwise is enough). The pairs that
+# are not trivially met: a motor of each yaw pair summed (u_i + u_j in [lo_i + lo_j,
+# hi_i + hi_j]) and the two within a pair differenced (u_1 - u_2 in [lo_1 - hi_2, hi_1 - lo_2]).
+YAW_PAIRS = ((0, 2, 1.0), (0, 3, 1.0), (1, 2, 1.0), (1, 3, 1.0), (0, 1, -1.0), (2, 3, -1.0))
+
+
+def pair_bounds(hi: np.ndarray, lo: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Upper and lower bounds of the :data:`YAW_PAIRS` rows from per-motor ``hi``, ``lo``."""
+    upper = [hi[i] + s * (lo[j] if s < 0 else hi[j]) for i, j, s in YAW_PAIRS]
+    lower = [lo[i] + s * (hi[j] if s < 0 else lo[j]) for i, j, s in YAW_PAIRS]
+    return np.array(upper), np.array(lower)
+
+
+def pair_name(k: int) -> str:
+    i, j, s = YAW_PAIRS[k]
+    return f"motors {i + 1}{'+' if s > 0 else '-'}{j + 1}"
 
 
 def reserve_share(p: ModelParams, limits: Limits, share: float) -> Limits:
@@ -153,10 +192,24 @@ def reserve_share(p: ModelParams, limits: Limits, share: float) -> Limits:
     for the feedback, but never more than half of what the motor has above hover (so a
     motor that can still hold hover keeps room to plan with)."""
     hover = p.hover_pwm_norm
-    top = limits.rho * np.asarray(limits.gamma) * p.pwm_max_norm
+    top = limits.top(p)
     reserve = np.minimum(share * top, 0.5 * np.maximum(top - hover, 0.0))
     r = tuple(float(v) for v in reserve)
     return replace(limits, pwm_reserve=(r[0], r[1], r[2], r[3]))
+
+
+def rho_for_hover(p: ModelParams, limits: Limits) -> Limits:
+    """``limits`` with rho given up on the PWM bound of a motor it would leave unable to hold
+    hover (``rho gamma_i u_max <= mg/(4K)``, while ``gamma_i u_max`` can): after a fault the
+    safety factor would otherwise ground a vehicle that can still fly (SPEC 3.5, beyond the
+    paper). Other motors and the angle bounds keep rho."""
+    hover = p.hover_pwm_norm
+    full = np.asarray(limits.gamma) * p.pwm_max_norm
+    short = (limits.rho * full <= hover) & (full > hover)
+    if not short.any():
+        return limits
+    rho = tuple(1.0 if s else limits.rho for s in short)
+    return replace(limits, rho_pwm=(rho[0], rho[1], rho[2], rho[3]))
 
 
 def check_hover_feasible(p: ModelParams, limits: Limits) -> None:
@@ -166,9 +219,13 @@ def check_hover_feasible(p: ModelParams, limits: Limits) -> None:
         if hi <= hover:
             raise InfeasibleError(
                 f"motor {i + 1} with gamma={limits.gamma[i]:.3f} (loss {1 - limits.gamma[i]:.0%}) "
-                f"and rho={limits.rho:g}{_reserve_note(limits, i)} can deliver at most {hi:.5f} "
-                f"of hover's {hover:.5f}: it cannot hold hover"
+                f"and rho={_rho(limits, i):g}{_reserve_note(limits, i)} can deliver at most "
+                f"{hi:.5f} of hover's {hover:.5f}: it cannot hold hover"
             )
+
+
+def _rho(limits: Limits, motor: int) -> float:
+    return limits.rho if limits.rho_pwm is None else limits.rho_pwm[motor]
 
 
 def _reserve_note(limits: Limits, motor: int) -> str:
@@ -258,10 +315,14 @@ def expected_signals(
 def signal_rows(
     p: ModelParams, coeffs: np.ndarray, duration_s: float, limits: Limits
 ) -> np.ndarray:
-    """Expected PWM 1-4, theta and phi as rows of polynomials over the part of the plan the
-    bounds apply to: ``tau`` in [tau0, 1] (:func:`grace_tau`) re-expressed on [0, 1]."""
+    """Expected PWM 1-4, theta and phi (and with ``yaw_free`` the :data:`YAW_PAIRS`) as
+    rows of polynomials over the part of the plan the bounds apply to: ``tau`` in
+    [tau0, 1] (:func:`grace_tau`) re-expressed on [0, 1]."""
     sig = expected_signals(p, coeffs, duration_s, limits.tilt)
     rows = np.vstack([sig.pwm, sig.theta, sig.phi])
+    if limits.yaw_free:  # rows 6-11: the yaw pairs' sums and differences
+        pairs = np.array([sig.pwm[i] + s * sig.pwm[j] for i, j, s in YAW_PAIRS])
+        rows = np.vstack([rows, pairs])
     tau0 = grace_tau(limits, duration_s)
     if tau0 <= 0.0:
         return rows

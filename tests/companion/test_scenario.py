@@ -7,6 +7,7 @@ import pytest
 from companion import scenario
 from companion.decision import StopKind, Strategy
 from companion.errors import ConfigError
+from companion.replan_config import AllocationKind
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -24,6 +25,9 @@ def test_shipped_scenarios_parse() -> None:
 def test_replanning_settings() -> None:
     sc = scenario.parse({"companion": {"pwm_reserve": 0.05, "stop": "damped"}})
     assert sc.replan.pwm_reserve == 0.05 and sc.replan.stop is StopKind.DAMPED
+    assert sc.replan.allocation is AllocationKind.YAW_LAST and sc.replan.yaw_shift_share == 0.04
+    sc = scenario.parse({"companion": {"allocation": "paper", "yaw_shift_share": 0.0}})
+    assert sc.replan.allocation is AllocationKind.PAPER and sc.replan.yaw_shift_share == 0.0
 
 
 def test_model_defaults_to_vehicle_and_tables_override() -> None:
@@ -62,6 +66,11 @@ def test_model_defaults_to_vehicle_and_tables_override() -> None:
         ({"companion": {"bumpless": "yes"}}, "[companion] bumpless must be true or false"),
         ({"companion": {"pwm_reserve": 1.0}}, "[companion] pwm_reserve must be in [0, 1)"),
         ({"companion": {"stop": "fast"}}, "[companion] stop must be one of least-snap, damped"),
+        (
+            {"companion": {"allocation": "pseudo-inverse"}},
+            "[companion] allocation must be one of yaw-last, paper",
+        ),
+        ({"companion": {"yaw_shift_share": -0.1}}, "[companion] yaw_shift_share must be in [0, 1)"),
         ({"model": {"mass_kg": "x"}}, "[model] mass_kg must be a number"),
         ({"duration_s": -1}, "duration_s must be > 0"),
     ],

@@ -210,6 +210,8 @@ def test_report_draws_the_papers_panels(sitl_factory: Any, tmp_path: Path) -> No
     height = panels["Height"]["height"]
     assert height[0] == steps and 0.3 < height[1] < height[2] < 0.7  # hovering near 0.5 m
     mission = tomllib.loads(SATURATING.read_text())["mission"]
+    yaw = panels["Pitch"]["yaw"]  # drawn every period, as far as the summary says it went
+    assert yaw[0] == steps and max(-yaw[1], yaw[2]) == pytest.approx(r["peak_yaw_deg"], abs=1e-3)
     bound = panels["Pitch"]["bound"]  # rho * theta_max, as planned
     assert bound[1] == bound[2] == pytest.approx(mission["theta_max_deg"] * mission["rho"])
     north = panels["Position north"]["reference"]

@@ -52,21 +52,31 @@ def test_paper_lab_in_the_three_fault_modes(sitl_factory: Any, tmp_path: Path) -
         )
         assert relay is not None
         runs[mode] = (relay.commands, r, log)
-    for mode, (commands, r, _) in runs.items():
-        # The paper's Figs. 5 and 7: the damaged motor saturates for most of a second.
-        assert saturated_s(commands, 2, 0.0) > 0.5, mode
+    for commands, r, _ in runs.values():
         assert r["saturated_time_s"][1] == pytest.approx(saturated_s(commands, 2, 0.0), abs=0.02)
     passive, ftc, replan = (runs[m][1] for m in ("passive", "ftc", "ftc+replan"))
+    # The paper's Figs. 5 and 7: without re-planning the damaged motor saturates for most of
+    # a second, and in ftc well after t_r.
+    assert saturated_s(runs["passive"][0], 2, 0.0) > 0.5
     assert passive["t_r_s"] is None and passive["saturated_after_tr_s"] is None
-    for r, commands in ((ftc, runs["ftc"][0]), (replan, runs["ftc+replan"][0])):
+    for r in (ftc, replan):
         assert r["t_r_s"] == pytest.approx(r["diagnosed_at_s"], abs=0.006)
-        after = saturated_s(commands, 2, r["t_r_s"])
-        assert r["saturated_after_tr_s"][1] == pytest.approx(after, abs=0.02) and after > 0.2
-    # With the reserve, the tilt and the feedback counted, (28) no longer "holds with margin
-    # 0.0000" as it did on the feed-forward alone.
-    said = [d for d in decisions(runs["ftc+replan"][2]) if d["kind"] == "continue"]
-    assert len(said) == 1 and "(28) fails: motor 2 upper" in said[0]["text"]
-    assert replan["replanned"] is False and replan["goal_reached"] is True
+    after_ftc = saturated_s(runs["ftc"][0], 2, ftc["t_r_s"])
+    assert ftc["saturated_after_tr_s"][1] == pytest.approx(after_ftc, abs=0.02) and after_ftc > 0.2
+    # Fig. 8: (28) fails at t_r, the reference is re-planned from where the vehicle is, and
+    # motor 2 never reaches its limit again (not one SERVO_OUTPUT_RAW at 2000 us after t_r).
+    assert saturated_s(runs["ftc+replan"][0], 2, replan["t_r_s"]) == 0.0
+    assert replan["saturated_after_tr_s"] == [0.0, 0.0, 0.0, 0.0]
+    assert replan["replanned"] is True and replan["goal_reached"] is True
+    assert replan["t_frep_s"] is not None and ftc["goal_reached"] is True
+    said = [d for d in decisions(runs["ftc+replan"][2]) if d["kind"] in ("continue", "replan")]
+    assert len(said) == 1 and said[0]["kind"] == "replan", said
+    assert "(28) fails: motor 2 upper" in said[0]["text"]
+    cert = said[0]["certificate"]
+    assert cert["pwm_reserve"][1] > 0.0 and cert["yaw_shift_max"] > 0.0
+    assert min(cert["margins"].values()) >= 0.0
+    # What the allocation gave up instead: yaw torque, for a while, and the yaw it cost.
+    assert replan["yaw_given_up_s"] > 0.0 and replan["peak_yaw_deg"] < 60.0
 
 
 def fault_scenario(tmp_path: Path, faults: str, duration_s: float, mass_kg: float = 1.4) -> Path:

@@ -6,7 +6,10 @@ from math import cos, radians
 
 import numpy as np
 import pytest
+from scipy.optimize import linprog
 
+from companion.allocation import YAW_DIRECTION
+from companion.errors import InfeasibleError
 from companion.model import ModelParams
 from companion.planning.quadrotor import Limits, expected_signals, reserve_share, unmixer
 from companion.planning.stop import plan_stop, stop_coeffs
@@ -112,3 +115,33 @@ def test_tilt_thrust_matches_the_exact_secant() -> None:
     assert np.polynomial.polynomial.polyval(0.0, sig.pwm[0]) > np.polynomial.polynomial.polyval(
         0.0, flat.pwm[0]
     )  # a tilted start costs thrust that (38) does not see
+
+
+def test_a_stop_no_per_motor_bound_allows_is_found_with_yaw_given_up() -> None:
+    """Pitched 17.3 deg and still pitching up at t_r (the paper-lab case): motor 2 cannot
+    both hold the tilted thrust and level the vehicle; with the yaw-last allocation's shift
+    (up to 0.002) a stop exists, and at every instant of a dense grid some shift within
+    that bound puts all four motors inside their ranges (an LP for each sample)."""
+    d0 = start(17.3, 0.3, -0.8, -0.14)
+    per_motor = replace(POST, grace_s=0.2)
+    with pytest.raises(InfeasibleError):
+        plan_stop(P, 3.0, d0, per_motor)
+    c_max = 0.002
+    plan = plan_stop(P, 3.0, d0, replace(per_motor, yaw_shift_max=c_max))
+    traj = plan.trajectory
+    np.testing.assert_allclose(traj.derivs(traj.t_end_s)[1:], 0.0, atol=1e-9)
+    assert plan.certificate.yaw_shift_max == c_max
+    pwm, _ = grid_pwm_and_pitch(traj, 801)
+    after_grace = np.linspace(traj.t0_s, traj.t_end_s, 801) >= traj.t0_s + 0.2
+    hi, lo = POST.pwm_hi(P) + 2e-6, POST.pwm_lo(P) - 1e-9  # 2e-6: the secants, as above
+    n = YAW_DIRECTION
+    for u in pwm[after_grace]:
+        res = linprog(
+            [0.0],
+            A_ub=np.r_[n, -n][:, None],
+            b_ub=np.r_[hi - u, u - lo],
+            bounds=[(-c_max, c_max)],
+            method="highs",
+        )
+        assert res.status == 0, u
+    assert np.max(pwm[after_grace][:, 1]) > hi[1]  # it does count on the shift

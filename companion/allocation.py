@@ -1,0 +1,72 @@
+"""Yaw-last allocation after a fault (SPEC 3.5, beyond the paper).
+
+(33)-(34) send ``u_i = u_nom,i / γ̂_i`` and saturate. A quadrotor has one direction in
+which it can move its four commands without changing thrust, pitch or roll torque:
+the yaw direction of (37), ``(1, 1, -1, -1)`` in effective PWM (``γ̂_i u_i``). When a
+command would leave ``[0, ceiling]``, the allocation shifts the nominal PWM along that
+direction by the least amount that brings all four inside, so the vehicle keeps its
+thrust and attitude and gives up yaw torque instead: the yaw drifts while the damaged
+motor has no room, and the LQR's yaw correction comes back with whatever room there is
+left. If no shift fits (the thrust or a torque alone asks too much), the shift that
+leaves the smallest excess is taken and the saturation clips the rest.
+
+Pure: the core calls :func:`allocate` every period from t_r on in ``ftc+replan`` with
+``allocation = "yaw-last"``; the planner's yaw-free bounds (``Limits.yaw_free``) are
+the same condition on a whole reference.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+YAW_DIRECTION = np.array([1.0, 1.0, -1.0, -1.0])  # (37): u_psi = K K_psi (u1 + u2 - u3 - u4)
+
+
+@dataclass(frozen=True)
+class Allocation:
+    """The nominal PWM after the shift (effective, before ``/ γ̂``) and the shift taken."""
+
+    pwm_nom: np.ndarray
+    yaw_shift: float  # along YAW_DIRECTION, effective PWM; 0 when the commands fit as they are
+
+
+def ceiling(pwm_max: float, reserve_share: float) -> float:
+    """The highest command the allocation lets a motor have: ``reserve_share`` of the range
+    stays below the limit, so no motor is driven against its stop while yaw has room."""
+    return pwm_max * (1.0 - reserve_share)
+
+
+def allocate(
+    pwm_nom: np.ndarray,
+    gamma_hat: np.ndarray,
+    top: float,
+    shift_lo: float = -np.inf,
+    shift_hi: float = np.inf,
+) -> Allocation:
+    """Shift ``pwm_nom`` (effective PWM per motor) along the yaw direction so that every
+    command ``pwm_nom_i / γ̂_i`` is in ``[0, top]``, by the least shift that does it, and
+    within ``[shift_lo, shift_hi]`` (:func:`shift_window`)."""
+    g = np.asarray(gamma_hat, float)
+    u = np.asarray(pwm_nom, float)
+    # u_i + c n_i in [0, γ̂_i top]: each motor bounds the shift c from below and above.
+    low = np.where(YAW_DIRECTION > 0, -u, u - g * top)
+    high = np.where(YAW_DIRECTION > 0, g * top - u, u)
+    c_lo, c_hi = float(low.max()), float(high.min())
+    if c_lo <= 0.0 <= c_hi:
+        return Allocation(u, 0.0)
+    c = min(max(0.0, c_lo), c_hi) if c_lo <= c_hi else 0.5 * (c_lo + c_hi)
+    c = min(max(c, shift_lo), shift_hi)
+    return Allocation(u + c * YAW_DIRECTION, c)
+
+
+def shift_window(psi_rad: float, psi_rate_radps: float, limit_rad: float) -> tuple[float, float]:
+    """The shifts the allocation may take: none that pushes a yaw already beyond
+    ``limit_rad`` (or turning faster than one ``limit_rad`` per second) further out. A
+    negative shift gives up positive yaw torque, so it turns the vehicle towards negative
+    yaw; past the limit there the vehicle has yaw torque again and the motor saturates, as
+    with (33), rather than letting the vehicle spin."""
+    low = 0.0 if psi_rad <= -limit_rad or psi_rate_radps <= -limit_rad else -np.inf
+    high = 0.0 if psi_rad >= limit_rad or psi_rate_radps >= limit_rad else np.inf
+    return low, high

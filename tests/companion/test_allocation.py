@@ -1,0 +1,124 @@
+"""The yaw-last allocation and the planner's yaw-free bounds (SPEC 3.5, beyond the paper):
+the allocation keeps thrust, pitch and roll and gives up yaw; the bounds' pair rows say
+exactly when that is possible, checked against a linear program (scipy's HiGHS); the
+heading frame the LQR then works in, and the yaw integrator's anti-windup."""
+
+from math import radians
+
+import numpy as np
+import pytest
+from scipy.optimize import linprog
+
+from companion.allocation import YAW_DIRECTION, allocate, ceiling, shift_window
+from companion.control import LqrController, LqrGains
+from companion.heading import to_heading_frame
+from companion.model import ModelParams
+from companion.planning.planner import _Bounds
+from companion.planning.quadrotor import YAW_PAIRS, Limits, linear_model, mixer
+from companion.state import IPS
+
+P = ModelParams(mass_kg=1.6)
+GAMMA = np.array([1.0, 0.7, 1.0, 1.0])
+TOP = ceiling(P.pwm_max_norm, 0.03)
+
+
+def test_commands_that_fit_are_left_alone() -> None:
+    u = np.array([0.030, 0.031, 0.029, 0.030])
+    out = allocate(u, GAMMA, TOP)
+    assert out.yaw_shift == 0.0
+    np.testing.assert_array_equal(out.pwm_nom, u)
+
+
+def test_a_motor_over_its_ceiling_is_brought_to_it_by_yaw_alone() -> None:
+    u = np.array([0.0330, 0.0350, 0.0300, 0.0310])  # motor 2 would be sent 0.05
+    out = allocate(u, GAMMA, TOP)
+    sent = out.pwm_nom / GAMMA
+    assert sent[1] == pytest.approx(TOP, abs=1e-15)
+    assert np.all(sent <= TOP + 1e-15) and np.all(sent >= 0.0)
+    before, after = mixer(P) @ u, mixer(P) @ out.pwm_nom
+    np.testing.assert_allclose(after[:3], before[:3], rtol=0, atol=1e-12)  # thrust, pitch, roll
+    assert after[3] < before[3]  # the yaw torque is what was given up
+    assert out.yaw_shift == pytest.approx(TOP * 0.7 - 0.035)
+
+
+def test_when_nothing_fits_the_excess_is_balanced() -> None:
+    u = np.array([0.048, 0.040, 0.049, 0.049])  # more thrust than the motors have
+    out = allocate(u, GAMMA, TOP)
+    sent = out.pwm_nom / GAMMA
+    assert sent.max() > TOP
+    np.testing.assert_allclose((mixer(P) @ out.pwm_nom)[:3], (mixer(P) @ u)[:3], atol=1e-12)
+
+
+def _lp_shift_exists(u: np.ndarray, hi: np.ndarray, lo: np.ndarray, c_max: float) -> bool:
+    """An independent oracle: is there c with |c| <= c_max and lo <= u + c n <= hi?"""
+    n = YAW_DIRECTION
+    A = np.concatenate([n, -n])[:, None]
+    b = np.concatenate([hi - u, u - lo])
+    res = linprog([0.0], A_ub=A, b_ub=b, bounds=[(-c_max, c_max)], method="highs")
+    return bool(res.status == 0)
+
+
+def test_the_yaw_pairs_say_exactly_when_a_shift_fits() -> None:
+    rng = np.random.default_rng(7)
+    c_max = 0.002
+    limits = Limits(radians(15), radians(15), 1.0, tuple(GAMMA), yaw_shift_max=c_max)
+    bounds = _Bounds(P, limits)
+    hi, lo = limits.pwm_hi(P), limits.pwm_lo(P)
+    agree = fits = 0
+    for _ in range(3000):
+        u = rng.uniform(-0.004, 0.052, 4)
+        rows = np.concatenate([u, [0.0, 0.0], [u[i] + s * u[j] for i, j, s in YAW_PAIRS]])
+        value = bounds.SIGN * rows[bounds.ROW] - bounds.bound
+        ok = bool(np.all(value[:-4] <= 1e-15))  # the PWM sides (the last four: angles)
+        oracle = _lp_shift_exists(u, hi, lo, c_max)
+        agree += ok == oracle
+        fits += oracle
+    assert agree == 3000 and 100 < fits < 2900  # both outcomes were tried
+
+
+def test_yaw_is_not_given_up_beyond_its_limit() -> None:
+    limit = radians(45)
+    assert shift_window(0.2, -0.3, limit) == (-np.inf, np.inf)
+    # Turned past -45 deg (or turning faster than 45 deg/s that way): no negative shift,
+    # which would give up the positive yaw torque that brings it back.
+    assert shift_window(-0.9, 0.0, limit) == (0.0, np.inf)
+    assert shift_window(0.0, -0.9, limit) == (0.0, np.inf)
+    assert shift_window(0.9, 0.0, limit) == (-np.inf, 0.0)
+    u = np.array([0.0330, 0.0350, 0.0300, 0.0310])  # needs a negative shift to fit
+    held = allocate(u, GAMMA, TOP, *shift_window(-0.9, 0.0, limit))
+    assert held.yaw_shift == 0.0 and (held.pwm_nom / GAMMA)[1] > TOP  # saturates, as (33)
+
+
+def test_the_heading_frame_turns_36_back_into_38() -> None:
+    """(36) at small pitch and roll, yawed by psi: x'' = g (theta cos psi + phi sin psi),
+    y'' = g (theta sin psi - phi cos psi). Turned by -psi, that is (38): (g theta, -g phi)."""
+    g = 9.81
+    for psi in (0.0, 0.4, -1.2, 2.5):
+        theta, phi = 0.01, -0.02
+        acc = g * np.array(
+            [theta * np.cos(psi) + phi * np.sin(psi), theta * np.sin(psi) - phi * np.cos(psi)]
+        )
+        x = np.zeros(12)
+        x[IPS] = psi
+        d = np.zeros((5, 3))
+        d[2, :2] = acc
+        _, dh = to_heading_frame(x, d)
+        np.testing.assert_allclose(dh[2, :2], [g * theta, -g * phi], atol=1e-12)
+    x = np.arange(12.0)
+    x[IPS] = 0.0
+    xh, dh = to_heading_frame(x, np.ones((5, 3)))
+    np.testing.assert_array_equal(xh, x)  # no yaw: nothing changes
+    np.testing.assert_array_equal(dh, np.ones((5, 3)))
+
+
+def test_the_yaw_integrator_holds_only_while_it_would_ask_for_what_is_given_up() -> None:
+    gains = LqrGains(np.zeros((4, 12)), np.diag([1.0, 1.0, 1.0, 0.05]), linear_model(P).Cf)
+    x = np.zeros(12)
+    x[IPS] = -0.3  # yawed negative: the integrator would ask for positive yaw torque
+    ctl = LqrController(P, gains)
+    ctl.integrate(x, np.zeros(12), False, 0.005, yaw_given_up=0.01)  # positive torque given up
+    assert ctl.xi[3] == 0.0
+    ctl.integrate(x, np.zeros(12), False, 0.005, yaw_given_up=-0.01)  # the other way: unwinds
+    assert ctl.xi[3] == pytest.approx(-0.3 * 0.005)
+    ctl.integrate(x, np.zeros(12), False, 0.005)
+    assert ctl.xi[3] == pytest.approx(-0.3 * 0.01)
