@@ -25,9 +25,13 @@ def test_shipped_scenarios_parse() -> None:
 def test_replanning_settings() -> None:
     sc = scenario.parse({"companion": {"pwm_reserve": 0.05, "stop": "damped"}})
     assert sc.replan.pwm_reserve == 0.05 and sc.replan.stop is StopKind.DAMPED
-    assert sc.replan.allocation is AllocationKind.YAW_LAST and sc.replan.yaw_shift_share == 0.04
-    sc = scenario.parse({"companion": {"allocation": "paper", "yaw_shift_share": 0.0}})
+    assert sc.replan.allocation is AllocationKind.YAW_LAST and sc.replan.yaw_shift_share == 0.02
+    assert sc.replan.yaw_limit_deg == 90.0
+    sc = scenario.parse(
+        {"companion": {"allocation": "paper", "yaw_shift_share": 0.0, "yaw_limit_deg": 30}}
+    )
     assert sc.replan.allocation is AllocationKind.PAPER and sc.replan.yaw_shift_share == 0.0
+    assert sc.replan.yaw_limit_deg == 30.0
 
 
 def test_model_defaults_to_vehicle_and_tables_override() -> None:
@@ -71,6 +75,7 @@ def test_model_defaults_to_vehicle_and_tables_override() -> None:
             "[companion] allocation must be one of yaw-last, paper",
         ),
         ({"companion": {"yaw_shift_share": -0.1}}, "[companion] yaw_shift_share must be in [0, 1)"),
+        ({"companion": {"yaw_limit_deg": 200}}, "[companion] yaw_limit_deg must be in [0, 180]"),
         ({"model": {"mass_kg": "x"}}, "[model] mass_kg must be a number"),
         ({"duration_s": -1}, "duration_s must be > 0"),
     ],
