@@ -27,7 +27,15 @@ from companion.errors import InfeasibleError
 from companion.model import ModelParams
 from companion.planning.certificate import Certificate, FeedbackCheck, certify
 from companion.planning.planner import Plan, plan_from_state, plan_rest_to_rest
-from companion.planning.quadrotor import Limits, affine_map, feedforward_wrench, unmixer
+from companion.planning.quadrotor import (
+    YAW_PAIRS,
+    Limits,
+    affine_map,
+    feedforward_wrench,
+    pair_bounds,
+    pair_name,
+    unmixer,
+)
 from companion.planning.stop import plan_stop
 from companion.planning.trajectory import Trajectory
 from companion.replan_config import ReplanConfig, StopKind, Strategy
@@ -84,10 +92,14 @@ def check_remaining(p: ModelParams, traj: Trajectory, t_r_s: float, post: Limits
     return certify(p, post, remaining(traj, t_r_s), "remaining")
 
 
-def check_with_feedback(p: ModelParams, sit: Situation, post: Limits) -> Certificate:
-    """(28) on the remaining feed-forward (exact extrema), and on feed-forward plus the
-    forecast feedback (sampled on the forecast's grid): the certificate's PWM margins
-    are the smaller of the two, and its ``feedback`` says what was assumed."""
+def check_with_feedback(
+    p: ModelParams, sit: Situation, post: Limits, yaw_free: bool = False
+) -> Certificate:
+    """(28) on the remaining feed-forward (exact extrema, motor by motor), and on
+    feed-forward plus the forecast feedback (sampled on the forecast's grid): the
+    certificate's PWM margins are the smaller of the two, and its ``feedback`` says what
+    was assumed. With ``yaw_free`` (the yaw-last allocation in force) the feedback is
+    checked on the yaw pairs' rows: its yaw part is what the allocation gives up first."""
     active = sit.active
     if active is None:  # the paper's stop: its feed-forward is checked on the grid only
         active = Trajectory(sit.t_r_s, 0.0, np.array([sit.reference_now[0]]))
@@ -100,9 +112,17 @@ def check_with_feedback(p: ModelParams, sit: Situation, post: Limits) -> Certifi
     peak, low = total.max(axis=0), total.min(axis=0)
     hi, lo = post.pwm_hi(p), post.pwm_lo(p)
     margins = dict(cert.margins)
-    for i in range(4):
-        margins[f"motor {i + 1} upper"] = min(margins[f"motor {i + 1} upper"], hi[i] - peak[i])
-        margins[f"motor {i + 1} lower"] = min(margins[f"motor {i + 1} lower"], low[i] - lo[i])
+    if yaw_free:  # what the feedback asks of yaw, the yaw-last allocation may give up
+        pair_hi, pair_lo = pair_bounds(hi, lo)
+        pairs = np.stack([total[:, i] + s * total[:, j] for i, j, s in YAW_PAIRS], axis=1)
+        for k in range(len(YAW_PAIRS)):
+            margins[f"{pair_name(k)} upper"] = float(pair_hi[k] - pairs[:, k].max())
+            margins[f"{pair_name(k)} lower"] = float(pairs[:, k].min() - pair_lo[k])
+    else:
+        for i in range(4):
+            up, down = f"motor {i + 1} upper", f"motor {i + 1} lower"
+            margins[up] = min(margins[up], hi[i] - peak[i])
+            margins[down] = min(margins[down], low[i] - lo[i])
     check = FeedbackCheck(
         position_error_m=fc.position_error_m,
         velocity_error_mps=fc.velocity_error_mps,
@@ -134,7 +154,7 @@ def decide(
 ) -> Decision:
     """Continue or re-plan at ``sit.t_r_s`` under the post-fault bounds ``post`` (which
     carry the reserve: the check and every new plan keep it)."""
-    cert = check_with_feedback(p, sit, replace(post, yaw_shift_max=0.0))  # (28) motor by motor
+    cert = check_with_feedback(p, sit, replace(post, yaw_shift_max=0.0), post.yaw_free)
     if holds(cert):
         return Decision(False, "(28) holds with the feedback", (), cert, None, None)
     worst = min(cert.margins, key=lambda k: cert.margins[k])
