@@ -38,7 +38,7 @@ CASES: dict[str, tuple[str, tuple[ScheduledFault, ...] | None]] = {
         "fast",
         (ScheduledFault(1, 0.3, 5.436),),
     ),
-    "paper-lab (no re-plan fits)": ("paper-lab", None),
+    "paper-lab (re-plan with twice the yaw shift)": ("paper-lab", None),
 }
 
 

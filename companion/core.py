@@ -109,6 +109,8 @@ class CompanionCore:
         self._last_pwm = np.full(4, scenario.model.hover_pwm_norm)
         self._untrusted_until_s = -math.inf  # no new detection before (ground contact)
         self.cut: str | None = None  # why the motors are stopped on request (landed, ...)
+        # Yaw torque (N m) per unit of the allocation's shift: (37) along (1, 1, -1, -1).
+        self._yaw_torque_nm = float((mixer(scenario.model) @ YAW_DIRECTION)[3])
 
     def step(self, t_s: float, x: np.ndarray) -> StepOutput:
         """One control period from the measured state ``x`` (12, paper frame) at ``t_s``."""
@@ -160,7 +162,7 @@ class CompanionCore:
         self._last_pwm = pwm
         hold = bool(clipped.any()) or self.motors_stopped  # anti-windup, or stopped
         dt_int = min(max(dt, 0.0), MAX_INTEGRATION_STEP_S)
-        self.controller.integrate(xc, x_ref_c, hold, dt_int, -yaw_shift * self._yaw_gain)
+        self.controller.integrate(xc, x_ref_c, hold, dt_int, -yaw_shift * self._yaw_torque_nm)
         return StepOutput(
             t_s,
             pwm,
@@ -183,11 +185,6 @@ class CompanionCore:
             and self.gamma_hat is not None
             and self.scenario.replan.allocation is AllocationKind.YAW_LAST
         )
-
-    @property
-    def _yaw_gain(self) -> float:
-        """Yaw torque (N m) per unit of the allocation's shift: (37) along (1, 1, -1, -1)."""
-        return float((mixer(self.params) @ YAW_DIRECTION)[3])
 
     @property
     def _yaw_limit_rad(self) -> float:

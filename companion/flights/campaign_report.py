@@ -188,7 +188,8 @@ def markdown(
     if plan_limit is not None and hover_limit is not None and plan_limit < hover_limit:
         parts += [
             f"Beyond w = {plan_limit:.3f} the post-fault bounds (30) with the mission's rho "
-            "leave the damaged motor less than hover needs: no plan is feasible.",
+            "leave the damaged motor less than hover needs: ftc+replan then plans with "
+            "rho = 1 on that motor's bound.",
             "",
         ]
     g = grid(rows)
