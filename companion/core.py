@@ -143,7 +143,7 @@ class CompanionCore:
         yaw_shift = 0.0
         if self.gamma_hat is not None:
             pwm_nom = terms.pwm_nom
-            if self._yaw_last:  # beyond the paper: yaw given up before a motor's ceiling
+            if self._yaw_last and not self.motors_stopped:  # beyond the paper: yaw first
                 window = shift_window(float(x[IPS]), float(x[IDPS]), self._yaw_limit_rad)
                 alloc = allocate(pwm_nom, np.asarray(self.gamma_hat), self._ceiling, *window)
                 pwm_nom, yaw_shift = alloc.pwm_nom, alloc.yaw_shift
@@ -269,7 +269,7 @@ class CompanionCore:
             events.append(
                 Event(t_s, EventKind.REPLAN, "re-plan: the move will be planned under (30)")
             )
-        events.append(self._decide(t_s, x, reference_state(self.params, derivs)))
+        events.append(self._decide(t_s, x, derivs))
         return events
 
     def _control_frame(
@@ -299,10 +299,14 @@ class CompanionCore:
             # motor's pair can unwind, and the allocation gives that pair's room to thrust.
             self.controller.xi[YAW_INTEGRATOR] = yaw
 
-    def _decide(self, t_s: float, x: np.ndarray, x_ref: np.ndarray) -> Event:
-        """(28) with the feedback on the remaining reference; continue or re-plan."""
+    def _decide(self, t_s: float, x: np.ndarray, derivs: np.ndarray) -> Event:
+        """(28) with the feedback on the remaining reference; continue or re-plan. The
+        feedback is forecast from the error in the frame the LQR works in."""
         mission, p = self.mission, self.params
         horizon = min(max(mission.rest_at_s() - t_s, 0.0) + FORECAST_SETTLE_S, FORECAST_MAX_S)
+        xc, x_ref, _ = self._control_frame(
+            x, derivs, reference_state(p, derivs), feedforward_wrench(p, derivs)
+        )
         situation = Situation(
             t_s,
             measured_flat_state(p, x),
@@ -310,7 +314,7 @@ class CompanionCore:
             mission.trajectory(t_s),
             mission.reference_many,
             forecast_feedback(
-                p, self.controller.gains, x - x_ref, self.controller.xi, horizon, FORECAST_DT_S
+                p, self.controller.gains, xc - x_ref, self.controller.xi, horizon, FORECAST_DT_S
             ),
         )
         post = mission.limits()

@@ -84,7 +84,8 @@ class Certificate:
         """A readable multi-line summary for a terminal."""
         lines = [
             f"t_f        {self.t_f_s:.3f} s   (binding: {self.binding}; method: {self.method})",
-            f"gamma      {', '.join(f'{g:.3f}' for g in self.gamma)}   rho {self.rho:g}",
+            f"gamma      {', '.join(f'{g:.3f}' for g in self.gamma)}   rho {self.rho:g}"
+            + (f" (PWM: {', '.join(f'{r:g}' for r in self.rho_pwm)})" if self.rho_pwm else ""),
             "",
             "motor   peak PWM   at [s]   min PWM   at [s]   upper bound   margin",
         ]
@@ -97,7 +98,12 @@ class Certificate:
             )
         pairs = [k for k in self.margins if k.startswith("motors ")]
         if pairs:  # yaw free: peaks at zero yaw torque, margins with the shift
-            lines.append(f"yaw shift up to {self.yaw_shift_max:.5f}; pairs:")
+            shift = self.yaw_shift_max
+            lines.append(
+                f"yaw shift up to {shift:.5f} (motor margins include it); pairs:"
+                if shift > 0.0
+                else "yaw pairs (the feedback, with the shift the allocation makes):"
+            )
             lines += [f"  {k:<18} {self.margins[k]:+.5f}" for k in pairs]
         lines += [
             "",

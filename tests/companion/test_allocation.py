@@ -3,6 +3,7 @@ the allocation keeps thrust, pitch and roll and gives up yaw; the bounds' pair r
 exactly when that is possible, checked against a linear program (scipy's HiGHS); the
 heading frame the LQR then works in, and the yaw integrator's anti-windup."""
 
+from dataclasses import replace
 from math import radians
 
 import numpy as np
@@ -12,9 +13,10 @@ from scipy.optimize import linprog
 from companion.allocation import YAW_DIRECTION, allocate, ceiling, shift_window
 from companion.control import LqrController, LqrGains
 from companion.heading import to_heading_frame
+from companion.errors import InfeasibleError
 from companion.model import ModelParams
-from companion.planning.planner import _Bounds
-from companion.planning.quadrotor import YAW_PAIRS, Limits, linear_model, mixer
+from companion.planning.planner import _Bounds, _check_start
+from companion.planning.quadrotor import YAW_PAIRS, Limits, linear_model, mixer, reserve_share
 from companion.state import IPS
 
 P = ModelParams(mass_kg=1.6)
@@ -122,3 +124,18 @@ def test_the_yaw_integrator_holds_only_while_it_would_ask_for_what_is_given_up()
     assert ctl.xi[3] == pytest.approx(-0.3 * 0.005)
     ctl.integrate(x, np.zeros(12), False, 0.005)
     assert ctl.xi[3] == pytest.approx(-0.3 * 0.01)
+
+
+def test_a_start_that_fits_only_with_the_shift_is_not_refused() -> None:
+    """Pitched 20 deg, the tilted thrust needs 0.0348 of motor 2 (gamma 0.7), above its
+    bound 0.0340 less the reserve but within the 0.002 shift: refused motor by motor,
+    accepted with yaw free (a goal asked mid-move after a yaw-free re-plan)."""
+    limits = replace(
+        reserve_share(P, Limits(radians(25), radians(25), 1.0, tuple(GAMMA)), 0.03), tilt=True
+    )
+    d0 = np.zeros((5, 3))
+    d0[0] = (0.0, 0.0, 0.5)
+    d0[2, 0] = P.gravity_mps2 * radians(20)
+    with pytest.raises(InfeasibleError, match="motor 2"):
+        _check_start(P, limits, d0)
+    _check_start(P, replace(limits, yaw_shift_max=0.002), d0)
