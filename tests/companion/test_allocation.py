@@ -12,8 +12,8 @@ from scipy.optimize import linprog
 
 from companion.allocation import YAW_DIRECTION, allocate, ceiling, shift_window
 from companion.control import LqrController, LqrGains
-from companion.heading import to_heading_frame
 from companion.errors import InfeasibleError
+from companion.heading import to_heading_frame
 from companion.model import ModelParams
 from companion.planning.planner import _Bounds, _check_start
 from companion.planning.quadrotor import YAW_PAIRS, Limits, linear_model, mixer, reserve_share
