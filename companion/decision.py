@@ -34,6 +34,7 @@ from companion.planning.quadrotor import (
     feedforward_wrench,
     pair_bounds,
     pair_name,
+    pair_rows,
     unmixer,
 )
 from companion.planning.stop import plan_stop
@@ -114,10 +115,10 @@ def check_with_feedback(
     margins = dict(cert.margins)
     if yaw_free:  # what the feedback asks of yaw, the yaw-last allocation may give up
         pair_hi, pair_lo = pair_bounds(hi, lo)
-        pairs = np.stack([total[:, i] + s * total[:, j] for i, j, s in YAW_PAIRS], axis=1)
+        pairs = pair_rows(total.T)
         for k in range(len(YAW_PAIRS)):
-            margins[f"{pair_name(k)} upper"] = float(pair_hi[k] - pairs[:, k].max())
-            margins[f"{pair_name(k)} lower"] = float(pairs[:, k].min() - pair_lo[k])
+            margins[f"{pair_name(k)} upper"] = float(pair_hi[k] - pairs[k].max())
+            margins[f"{pair_name(k)} lower"] = float(pairs[k].min() - pair_lo[k])
     else:
         for i in range(4):
             up, down = f"motor {i + 1} upper", f"motor {i + 1} lower"

@@ -182,6 +182,11 @@ def pair_bounds(hi: np.ndarray, lo: np.ndarray) -> tuple[np.ndarray, np.ndarray]
     return np.array(upper), np.array(lower)
 
 
+def pair_rows(pwm: np.ndarray) -> np.ndarray:
+    """The :data:`YAW_PAIRS` sums and differences of per-motor rows ``pwm`` (4, ...)."""
+    return np.stack([pwm[i] + s * pwm[j] for i, j, s in YAW_PAIRS])
+
+
 def pair_name(k: int) -> str:
     i, j, s = YAW_PAIRS[k]
     return f"motors {i + 1}{'+' if s > 0 else '-'}{j + 1}"
@@ -321,8 +326,7 @@ def signal_rows(
     sig = expected_signals(p, coeffs, duration_s, limits.tilt)
     rows = np.vstack([sig.pwm, sig.theta, sig.phi])
     if limits.yaw_free:  # rows 6-11: the yaw pairs' sums and differences
-        pairs = np.array([sig.pwm[i] + s * sig.pwm[j] for i, j, s in YAW_PAIRS])
-        rows = np.vstack([rows, pairs])
+        rows = np.vstack([rows, pair_rows(sig.pwm)])
     tau0 = grace_tau(limits, duration_s)
     if tau0 <= 0.0:
         return rows
