@@ -32,10 +32,15 @@ class Allocation:
     yaw_shift: float  # along YAW_DIRECTION, effective PWM; 0 when the commands fit as they are
 
 
-def ceiling(pwm_max: float, reserve_share: float) -> float:
-    """The highest command the allocation lets a motor have: ``reserve_share`` of the range
-    stays below the limit, so no motor is driven against its stop while yaw has room."""
-    return pwm_max * (1.0 - reserve_share)
+HEADROOM_SHARE = 0.03  # of the range, kept below the limit while yaw has room
+
+
+def ceiling(pwm_max: float) -> float:
+    """The highest command the allocation lets a motor have: :data:`HEADROOM_SHARE` of the
+    range stays below the limit, so no motor is driven against its stop while yaw has
+    room. (The plans' ``pwm_reserve`` is a separate, larger share: what the feed-forward
+    leaves to the feedback.)"""
+    return pwm_max * (1.0 - HEADROOM_SHARE)
 
 
 def allocate(
@@ -61,12 +66,22 @@ def allocate(
     return Allocation(u + c * YAW_DIRECTION, c)
 
 
-def shift_window(psi_rad: float, psi_rate_radps: float, limit_rad: float) -> tuple[float, float]:
-    """The shifts the allocation may take: none that pushes a yaw already beyond
-    ``limit_rad`` (or turning faster than one ``limit_rad`` per second) further out. A
-    negative shift gives up positive yaw torque, so it turns the vehicle towards negative
-    yaw; past the limit there the vehicle has yaw torque again and the motor saturates, as
-    with (33), rather than letting the vehicle spin."""
-    low = 0.0 if psi_rad <= -limit_rad or psi_rate_radps <= -limit_rad else -np.inf
-    high = 0.0 if psi_rad >= limit_rad or psi_rate_radps >= limit_rad else np.inf
+def shift_window(
+    psi_rad: float, psi_rate_radps: float, limit_rad: float, pwm_nom: np.ndarray
+) -> tuple[float, float]:
+    """The shifts the allocation may take for the command ``pwm_nom`` (effective PWM).
+
+    Within ``limit_rad`` (and turning slower than one ``limit_rad`` per second) any. Beyond
+    it, a shift may give up the yaw torque the command asks for, down to none, but not
+    reverse it: the vehicle stops turning further out. A negative shift gives up positive
+    yaw torque (it turns the vehicle towards negative yaw), so past the negative limit no
+    shift goes below the one that leaves the command no yaw torque, and past the positive
+    limit none above it; if the command itself turns the vehicle further out, no shift at
+    all, and the motors saturate as with (33).
+    """
+    cancel = -float(YAW_DIRECTION @ np.asarray(pwm_nom, float)) / 4.0  # no yaw torque left
+    out_low = psi_rad <= -limit_rad or psi_rate_radps <= -limit_rad
+    out_high = psi_rad >= limit_rad or psi_rate_radps >= limit_rad
+    low = min(0.0, cancel) if out_low else -np.inf
+    high = max(0.0, cancel) if out_high else np.inf
     return low, high

@@ -144,7 +144,7 @@ class CompanionCore:
         if self.gamma_hat is not None:
             pwm_nom = terms.pwm_nom
             if self._yaw_last and not self.motors_stopped:  # beyond the paper: yaw first
-                window = shift_window(float(x[IPS]), float(x[IDPS]), self._yaw_limit_rad)
+                window = shift_window(float(x[IPS]), float(x[IDPS]), self._yaw_limit_rad, pwm_nom)
                 alloc = allocate(pwm_nom, np.asarray(self.gamma_hat), self._ceiling, *window)
                 pwm_nom, yaw_shift = alloc.pwm_nom, alloc.yaw_shift
             pwm_cmd = pwm_nom / np.asarray(self.gamma_hat)  # (33)-(34): u_i = u_nom,i / γ̂_i
@@ -192,7 +192,7 @@ class CompanionCore:
 
     @property
     def _ceiling(self) -> float:
-        return ceiling(self.params.pwm_max_norm, self.scenario.replan.pwm_reserve)
+        return ceiling(self.params.pwm_max_norm)
 
     @property
     def motors_stopped(self) -> bool:
@@ -253,6 +253,7 @@ class CompanionCore:
         """t_r: apply the compensation and, in ftc+replan, decide on the reference."""
         self._applied = d
         self.gamma_hat = d.gamma
+        integrators_at_tr = self.controller.xi.copy()
         if self.scenario.bumpless:
             # The feedback has already been fighting the fault; hand over without a jump.
             self._hand_over(x, derivs)
@@ -269,7 +270,7 @@ class CompanionCore:
             events.append(
                 Event(t_s, EventKind.REPLAN, "re-plan: the move will be planned under (30)")
             )
-        events.append(self._decide(t_s, x, derivs))
+        events.append(self._decide(t_s, x, derivs, integrators_at_tr))
         return events
 
     def _control_frame(
@@ -299,9 +300,16 @@ class CompanionCore:
             # motor's pair can unwind, and the allocation gives that pair's room to thrust.
             self.controller.xi[YAW_INTEGRATOR] = yaw
 
-    def _decide(self, t_s: float, x: np.ndarray, derivs: np.ndarray) -> Event:
+    def _decide(
+        self, t_s: float, x: np.ndarray, derivs: np.ndarray, integrators_at_tr: np.ndarray
+    ) -> Event:
         """(28) with the feedback on the remaining reference; continue or re-plan. The
-        feedback is forecast from the error in the frame the LQR works in."""
+        feedback is forecast from the error in the frame the LQR works in.
+
+        A re-plan from the measured state leaves the LQR no error to hide, so it is not
+        handed over: the integrators go back to what they held at t_r. (A hand-over would
+        write into them what the saturated motor delivered before t_r, a torque bias the
+        new reference then drags along while it drains.)"""
         mission, p = self.mission, self.params
         horizon = min(max(mission.rest_at_s() - t_s, 0.0) + FORECAST_SETTLE_S, FORECAST_MAX_S)
         xc, x_ref, _ = self._control_frame(
@@ -334,9 +342,8 @@ class CompanionCore:
             text = f"continue: {dec.reason}, least margin {min(c.margins.values()):.4f} ({assumed})"
             return Event(t_s, EventKind.CONTINUE, text, c)
         mission.replace_from(t_s, dec.segments)
-        if dec.from_measured and self.scenario.bumpless:  # to the new reference, no jump
-            now = mission.reference_at(t_s)
-            self._hand_over(x, now)
+        if dec.from_measured:
+            self.controller.xi[:] = integrators_at_tr
         self.replanned = True
         if not mission.pending:  # a re-plan of the hold before the move is not the move's
             self._t_frep_s = c.t_f_s

@@ -42,7 +42,7 @@ from companion.planning.trajectory import Trajectory
 from companion.replan_config import ReplanConfig, StopKind, Strategy
 from companion.stopping import StoppingReference
 
-START_GRACE_S = 0.2  # a re-plan from where the vehicle is may start outside the bounds
+START_GRACE_S = 0.2  # a re-plan from where the vehicle is may start tilted past the bounds
 
 
 @dataclass(frozen=True)
@@ -160,16 +160,14 @@ def decide(
         return Decision(False, "(28) holds with the feedback", (), cert, None, None)
     worst = min(cert.margins, key=lambda k: cert.margins[k])
     why = f"(28) fails: {worst} short by {-cert.margins[worst]:.4g}"
-    post = replace(post, grace_s=START_GRACE_S)  # from the measured state, maybe outside
-    # With yaw free, the shift the plans count on; if none fits, twice that (the yaw-last
-    # allocation then has less left for the feedback, but a re-plan beats continuing).
-    shifts = (post.yaw_shift_max, 2.0 * post.yaw_shift_max) if post.yaw_free else (0.0,)
+    post = replace(post, grace_s=START_GRACE_S)  # from the measured state, maybe tilted
     failures: list[str] = []
-    for shift in shifts:
+    for shift, pwm_grace in _rounds(post):
         options, why_not, stop_cert = _options(
-            p, cfg, sit, goal_xyz, replace(post, yaw_shift_max=shift)
+            p, cfg, sit, goal_xyz, replace(post, yaw_shift_max=shift, pwm_grace_s=pwm_grace)
         )
-        failures += [f"{f} (yaw shift {shift:.4f})" if post.yaw_free else f for f in why_not]
+        note = f"yaw shift {shift:.4f}, " if post.yaw_free else ""
+        failures += [f"{f} ({note}PWM grace {pwm_grace:.1f} s)" for f in why_not]
         if options:
             break
     else:
@@ -182,6 +180,18 @@ def decide(
 
 
 Option = tuple[float, Strategy, tuple[Segment, ...], Plan]
+
+
+def _rounds(post: Limits) -> tuple[tuple[float, float], ...]:
+    """(yaw shift, PWM grace) to try, in order, until some re-plan fits. With yaw free, the
+    shift the plans count on, then twice that (the yaw-last allocation then has less left
+    for the feedback, but a re-plan beats continuing). The PWM bounds hold from t_r on;
+    only if nothing fits so do they get the angles' grace (a plan that asks more of a motor
+    than it has for up to 0.2 s still beats continuing on a reference that cannot be flown).
+    """
+    c = post.yaw_shift_max
+    strict = ((c, 0.0), (2.0 * c, 0.0)) if post.yaw_free else ((0.0, 0.0),)
+    return (*strict, (strict[-1][0], START_GRACE_S))
 
 
 def _options(

@@ -28,7 +28,7 @@ class ReplanConfig:
     strategy: Strategy = Strategy.AUTO
     stop_omega_radps: float = 1.0  # the damped stop's natural frequency
     hold_s: float = 2.0  # at rest before the new plan (the paper held 30 s)
-    pwm_reserve: float = 0.03  # share of each motor's post-fault range kept for the feedback
+    pwm_reserve: float = 0.06  # share of each motor's post-fault range kept for the feedback
     stop: StopKind = StopKind.LEAST_SNAP
     allocation: AllocationKind = AllocationKind.YAW_LAST
     yaw_shift_share: float = 0.02  # of the PWM range: the yaw-last shift a plan may count on

@@ -13,9 +13,9 @@ from companion.planning.extrema import Extrema, extrema
 from companion.planning.quadrotor import (
     YAW_PAIRS,
     Limits,
-    grace_tau,
     pair_bounds,
     pair_name,
+    row_graces,
     signal_rows,
 )
 from companion.planning.trajectory import Trajectory
@@ -70,7 +70,8 @@ class Certificate:
     gamma: tuple[float, ...]
     rho: float
     pwm_reserve: tuple[float, ...] = (0.0, 0.0, 0.0, 0.0)  # kept for the feedback (SPEC 3.5)
-    grace_s: float = 0.0  # the bounds (and so the peaks and margins) hold from here on
+    grace_s: float = 0.0  # the angle bounds (and their peaks, margins) hold from here on
+    pwm_grace_s: float = 0.0  # the PWM bounds (and their peaks, margins) hold from here on
     yaw_shift_max: float = 0.0  # the yaw-last allocation's shift the plan counts on
     rho_pwm: tuple[float, ...] | None = None  # rho per motor's PWM bound, if not all rho
     # The tracking error and feedback the decision counted at t_r: for a re-plan, those of
@@ -134,8 +135,8 @@ def margins_and_peaks(
     elif ext is None:
         ext = extrema(signal_rows(p, traj.coeffs, T, limits))
     pwm_max, pwm_min = ext.max_value[:4], ext.min_value[:4]
-    if T > 0.0:  # extrema are over the part after the grace, in its own tau
-        tau0 = grace_tau(limits, T)
+    if T > 0.0:  # extrema are over the part after each row's grace, in its own tau
+        tau0 = row_graces(limits, T, ext.max_tau.size)
         ext = ext._replace(
             max_tau=tau0 + (1.0 - tau0) * ext.max_tau, min_tau=tau0 + (1.0 - tau0) * ext.min_tau
         )
@@ -198,6 +199,7 @@ def certify(
         rho=limits.rho,
         pwm_reserve=tuple(limits.pwm_reserve),
         grace_s=limits.grace_s,
+        pwm_grace_s=limits.pwm_grace_s,
         yaw_shift_max=limits.yaw_shift_max,
         rho_pwm=limits.rho_pwm,
         **info,

@@ -123,8 +123,7 @@ def plan_from_state(
     final[0] = goal_xyz
     if widen:
         limits = widen_angles(p, limits, initial)
-    if limits.grace_s <= 0.0:
-        _check_start(p, limits, initial)
+    _check_start(p, limits, initial)
 
     def coeffs(t: float) -> np.ndarray:
         return boundary_coeffs(initial, final, t)
@@ -172,23 +171,29 @@ def widen_angles(p: ModelParams, limits: Limits, initial: np.ndarray) -> Limits:
 
 
 def _check_start(p: ModelParams, limits: Limits, initial: np.ndarray) -> None:
-    """Refuse a start state whose expected PWM or angles already exceed the bounds."""
+    """Refuse a start state whose expected PWM or angles already exceed the bounds that
+    hold from the first instant (those without a grace)."""
     trivial = np.zeros((N_BC + 5, 3))
     for k in range(N_BC):  # a polynomial in t whose derivatives at 0 are the start's
         trivial[k] = initial[k] / float(np.prod(np.arange(1, k + 1)))
     sig = expected_signals(p, trivial, 1.0, limits.tilt)
     pwm0, th0, ph0 = sig.pwm[:, 0], abs(sig.theta[0]), abs(sig.phi[0])
-    start = signal_rows(p, trivial, 1.0, limits)[:, 0]  # every bound's row at the start
-    bounds = _Bounds(p, limits)
-    excess = bounds.SIGN * start[bounds.ROW] - bounds.bound
-    hi, lo = limits.pwm_hi(p), limits.pwm_lo(p)
-    for i in range(4):
-        if np.any(excess[:-4] > 0.0) and (pwm0[i] > hi[i] or pwm0[i] < lo[i]):
+    if limits.pwm_grace_s <= 0.0:
+        no_grace = replace(limits, grace_s=0.0)
+        start = signal_rows(p, trivial, 1.0, no_grace)[:, 0]  # every bound's row at the start
+        bounds = _Bounds(p, limits)
+        excess = bounds.SIGN * start[bounds.ROW] - bounds.bound
+        hi, lo = limits.pwm_hi(p), limits.pwm_lo(p)
+        outside = [i for i in range(4) if pwm0[i] > hi[i] or pwm0[i] < lo[i]]
+        if np.any(excess[:-4] > 0.0) and outside:
+            i = outside[0]
             raise InfeasibleError(
                 f"the current state already needs PWM {pwm0[i]:.5f} on motor {i + 1}, outside its "
                 f"bounds [{lo[i]:.5f}, {hi[i]:.5f}]"
                 + (" with any yaw shift the plans may count on" if limits.yaw_free else "")
                 + ": no plan from it can respect them"
             )
-    if th0 > limits.rho * limits.theta_max_rad or ph0 > limits.rho * limits.phi_max_rad:
+    if limits.grace_s <= 0.0 and (
+        th0 > limits.rho * limits.theta_max_rad or ph0 > limits.rho * limits.phi_max_rad
+    ):
         raise InfeasibleError("the current acceleration already exceeds the pitch/roll bound")

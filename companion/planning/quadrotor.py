@@ -138,8 +138,11 @@ class Limits:
     the feedback: a plan under these limits promises its feed-forward stays that far
     below ``rho gamma_i u_max`` (SPEC 3.5, beyond the paper). With ``tilt`` the expected
     PWM includes the thrust lost to the tilt (:func:`expected_signals`). ``grace_s`` is
-    for a plan that starts where the vehicle is, outside the bounds: it must come inside
-    them within that time and stay there.
+    for a plan that starts where the vehicle is, tilted past the angle bounds: it must
+    bring the angles inside them within that time and keep them there. The PWM bounds
+    hold from the first instant unless ``pwm_grace_s`` gives them a grace too (a start
+    whose own PWM is already outside them, or no plan found without it): a grace on the
+    PWM lets a plan ask any command at all while it lasts.
     """
 
     theta_max_rad: float
@@ -148,7 +151,8 @@ class Limits:
     gamma: tuple[float, float, float, float] = (1.0, 1.0, 1.0, 1.0)
     pwm_reserve: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.0)
     tilt: bool = False  # count the thrust a tilt costs (36), not only the linear (38)
-    grace_s: float = 0.0  # the bounds hold from this long after the start of the plan on
+    grace_s: float = 0.0  # the angle bounds hold from this long after the start on
+    pwm_grace_s: float = 0.0  # the PWM bounds (and the yaw pairs') hold from this long on
     yaw_shift_max: float = 0.0  # the yaw-last allocation's shift a plan may count on
     rho_pwm: tuple[float, float, float, float] | None = None  # rho per motor's PWM (None: rho)
 
@@ -321,21 +325,29 @@ def signal_rows(
     p: ModelParams, coeffs: np.ndarray, duration_s: float, limits: Limits
 ) -> np.ndarray:
     """Expected PWM 1-4, theta and phi (and with ``yaw_free`` the :data:`YAW_PAIRS`) as
-    rows of polynomials over the part of the plan the bounds apply to: ``tau`` in
-    [tau0, 1] (:func:`grace_tau`) re-expressed on [0, 1]."""
+    rows of polynomials over the part of the plan each bound applies to: ``tau`` in
+    [tau0, 1] (:func:`row_graces`) re-expressed on [0, 1]."""
     sig = expected_signals(p, coeffs, duration_s, limits.tilt)
     rows = np.vstack([sig.pwm, sig.theta, sig.phi])
     if limits.yaw_free:  # rows 6-11: the yaw pairs' sums and differences
         rows = np.vstack([rows, pair_rows(sig.pwm)])
-    tau0 = grace_tau(limits, duration_s)
-    if tau0 <= 0.0:
-        return rows
-    return rows @ affine_map(rows.shape[1], tau0)
+    tau0 = row_graces(limits, duration_s, rows.shape[0])
+    for t0 in np.unique(tau0[tau0 > 0.0]):
+        late = tau0 == t0
+        rows[late] = rows[late] @ affine_map(rows.shape[1], float(t0))
+    return rows
 
 
-def grace_tau(limits: Limits, duration_s: float) -> float:
-    """The share of a plan of ``duration_s`` that its grace covers (at most half)."""
-    return min(limits.grace_s / duration_s, GRACE_MAX_TAU) if duration_s > 0.0 else 0.0
+def row_graces(limits: Limits, duration_s: float, n_rows: int) -> np.ndarray:
+    """Per signal row, the share of a plan of ``duration_s`` its grace covers (at most
+    half): ``grace_s`` for theta and phi (rows 4, 5), ``pwm_grace_s`` for the others."""
+    tau0 = np.full(n_rows, _grace_tau(limits.pwm_grace_s, duration_s))
+    tau0[4:6] = _grace_tau(limits.grace_s, duration_s)
+    return tau0
+
+
+def _grace_tau(grace_s: float, duration_s: float) -> float:
+    return min(grace_s / duration_s, GRACE_MAX_TAU) if duration_s > 0.0 else 0.0
 
 
 def affine_map(n: int, tau0: float) -> np.ndarray:

@@ -21,7 +21,7 @@ from companion.state import IPS
 
 P = ModelParams(mass_kg=1.6)
 GAMMA = np.array([1.0, 0.7, 1.0, 1.0])
-TOP = ceiling(P.pwm_max_norm, 0.03)
+TOP = ceiling(P.pwm_max_norm)
 
 
 def test_commands_that_fit_are_left_alone() -> None:
@@ -79,16 +79,34 @@ def test_the_yaw_pairs_say_exactly_when_a_shift_fits() -> None:
 
 
 def test_yaw_is_not_given_up_beyond_its_limit() -> None:
+    """Past the limit a shift may give up the yaw torque the command asks for, down to
+    none, but never reverse it (which would turn the vehicle further out)."""
     limit = radians(45)
-    assert shift_window(0.2, -0.3, limit) == (-np.inf, np.inf)
-    # Turned past -45 deg (or turning faster than 45 deg/s that way): no negative shift,
-    # which would give up the positive yaw torque that brings it back.
-    assert shift_window(-0.9, 0.0, limit) == (0.0, np.inf)
-    assert shift_window(0.0, -0.9, limit) == (0.0, np.inf)
-    assert shift_window(0.9, 0.0, limit) == (-np.inf, 0.0)
-    u = np.array([0.0330, 0.0350, 0.0300, 0.0310])  # needs a negative shift to fit
-    held = allocate(u, GAMMA, TOP, *shift_window(-0.9, 0.0, limit))
-    assert held.yaw_shift == 0.0 and (held.pwm_nom / GAMMA)[1] > TOP  # saturates, as (33)
+    level = np.full(4, 0.030)  # no yaw torque asked
+    assert shift_window(0.2, -0.3, limit, level) == (-np.inf, np.inf)
+    assert shift_window(-0.9, 0.0, limit, level) == (0.0, np.inf)
+    assert shift_window(0.0, -0.9, limit, level) == (0.0, np.inf)  # turning too fast
+    assert shift_window(0.9, 0.0, limit, level) == (-np.inf, 0.0)
+    u = np.array([0.0330, 0.0350, 0.0300, 0.0310])  # positive yaw torque; fits with c < 0
+    asked = float(YAW_DIRECTION @ u)
+    low, high = shift_window(-0.9, 0.0, limit, u)  # turned past -45: bring it back
+    assert high == np.inf and low == pytest.approx(-asked / 4.0)
+    out = allocate(u, GAMMA, TOP, low, high)
+    left = float(YAW_DIRECTION @ out.pwm_nom)
+    assert 0.0 <= left < asked  # some of the torque back towards zero yaw is given up
+    assert (out.pwm_nom / GAMMA)[1] == pytest.approx(TOP)  # and motor 2 fits
+    # Past +45, a command that asks no yaw torque and fits only with a positive shift (which
+    # would turn the vehicle further out) gets none: it saturates, as with (33).
+    flat = np.array([-0.002, 0.032, 0.015, 0.015])
+    assert float(YAW_DIRECTION @ flat) == pytest.approx(0.0, abs=1e-15)
+    assert allocate(flat, GAMMA, TOP).yaw_shift > 0.0  # within the limit it would shift
+    held = allocate(flat, GAMMA, TOP, *shift_window(0.9, 0.0, limit, flat))
+    assert held.yaw_shift == 0.0 and held.pwm_nom[0] < 0.0
+    # And where giving all of it up is not enough, the shift stops at no yaw torque.
+    big = np.array([0.0330, 0.0380, 0.0345, 0.0345])
+    capped = allocate(big, GAMMA, TOP, *shift_window(-0.9, 0.0, limit, big))
+    assert float(YAW_DIRECTION @ capped.pwm_nom) == pytest.approx(0.0, abs=1e-15)
+    assert (capped.pwm_nom / GAMMA)[1] > TOP
 
 
 def test_the_heading_frame_turns_36_back_into_38() -> None:

@@ -174,7 +174,10 @@ def test_after_a_fault_every_leg_of_the_route_is_planned_under_30() -> None:
         assert leg.certificate is not None
         bound = leg.certificate.pwm_upper_bound
         assert bound[1] < 0.8 * sc.model.pwm_max_norm, bound  # motor 2's post-fault bound
-        assert leg.certificate.peak_pwm[1] <= bound[1] + 1e-12
+        # Yaw free: within the allocation's shift of the bound, the pairs inside theirs.
+        c = leg.certificate.yaw_shift_max
+        assert c > 0.0 and leg.certificate.peak_pwm[1] <= bound[1] + c + 1e-12
+        assert min(leg.certificate.margins.values()) >= 0.0
     assert [e.seq for e in events if e.kind is EventKind.WAYPOINT_REACHED] == [0, 1]
 
 

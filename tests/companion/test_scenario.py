@@ -19,7 +19,7 @@ def test_shipped_scenarios_parse() -> None:
     assert sat.mission.theta_max_deg == 35.0 and sat.mission.rho == 0.9
     lab = scenario.load(ROOT / "scenarios" / "paper-lab.toml")
     assert lab.model.mass_kg == 1.6 and lab.mission.theta_max_deg == 15.0
-    assert lab.replan.pwm_reserve == 0.03 and lab.replan.stop is StopKind.LEAST_SNAP
+    assert lab.replan.pwm_reserve == 0.06 and lab.replan.stop is StopKind.LEAST_SNAP
 
 
 def test_replanning_settings() -> None:

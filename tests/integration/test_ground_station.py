@@ -240,7 +240,7 @@ def test_mavproxy_flies_position_param_and_a_mission(sitl_factory: Any, tmp_path
         out, _ = mp.communicate()
     r = finish(proc, tmp_path)
     assert "FDD_THRESH       0.0799" in out, out  # param show
-    assert "param RPL_RESERVE 0.03 -> 0.05" in out, out  # param set, and its event
+    assert "param RPL_RESERVE 0.06 -> 0.05" in out, out  # param set, and its event
     assert "goal accepted" in out and "Got MISSION_ACK: TYPE_MISSION: ACCEPTED" in out, out
     assert "Got COMMAND_ACK: MISSION_START: ACCEPTED" in out and "mission complete" in out, out
     assert "Got COMMAND_ACK: DO_FLIGHTTERMINATION: ACCEPTED" in out, out

@@ -10,6 +10,7 @@ from typing import Any
 import pytest
 from mcap.reader import make_reader
 
+from companion.model import ModelParams
 from tests.integration.conftest import ROOT, fly, fly_through_relay
 
 PAPER_LAB = ROOT / "scenarios" / "paper-lab.toml"
@@ -110,8 +111,10 @@ def test_a_mid_move_fault_is_replanned_from_the_measured_state(
     else:
         assert cert["grace_s"] == pytest.approx(0.2)
     # The certificate says what it kept for the feedback and what error it saw at t_r.
-    gamma1 = cert["gamma"][0]
-    assert cert["pwm_reserve"][0] == pytest.approx(0.03 * cert["rho"] * gamma1 * 0.05, rel=1e-6)
+    # 0.06 of the range, but no more than half of what motor 1 has above hover (this case)
+    top = cert["rho"] * cert["gamma"][0] * 0.05
+    kept = min(0.06 * top, 0.5 * (top - ModelParams(mass_kg=1.4).hover_pwm_norm))
+    assert kept < 0.06 * top and cert["pwm_reserve"][0] == pytest.approx(kept, rel=1e-6)
     assert cert["feedback"]["position_error_m"] > 0.0
     assert min(cert["margins"].values()) >= 0.0
     # Less time at the damaged motor's limit after t_r than without re-planning.

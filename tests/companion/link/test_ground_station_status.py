@@ -85,15 +85,15 @@ def test_frames_carry_successive_sequence_numbers() -> None:
 def test_a_param_set_is_answered_with_the_value_in_force() -> None:
     gcs, link, core = port()
     c = new_codec(255, 190)
-    link.inbox = [c.param_set_encode(1, 1, b"RPL_RESERVE", 0.07, 9).pack(c)]
+    link.inbox = [c.param_set_encode(1, 1, b"RPL_RESERVE", 0.08, 9).pack(c)]
     (pending,) = gcs.poll()
-    assert isinstance(pending, Pending) and pending.request == SetParam("RPL_RESERVE", 0.07)
+    assert isinstance(pending, Pending) and pending.request == SetParam("RPL_RESERVE", 0.08)
     refused = Event(0.0, EventKind.REQUEST_REFUSED, "param refused: moving")
     pending.reply(refused)  # refused: the old value
-    assert received(link, "PARAM_VALUE")[-1].param_value == np.float32(0.03)
+    assert received(link, "PARAM_VALUE")[-1].param_value == np.float32(0.06)
     pending.reply(core.request(0.0, pending.request))
     value = received(link, "PARAM_VALUE")[-1]
-    assert value.param_id == "RPL_RESERVE" and value.param_value == np.float32(0.07)
+    assert value.param_id == "RPL_RESERVE" and value.param_value == np.float32(0.08)
     link.inbox = [c.param_set_encode(1, 1, b"NO_SUCH", 1.0, 9).pack(c)]
     assert gcs.poll() == []  # no PARAM_VALUE for a name that is not there, but a reason
     assert "no such parameter" in received(link, "STATUSTEXT")[-1].text

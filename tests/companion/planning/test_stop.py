@@ -131,17 +131,46 @@ def test_a_stop_no_per_motor_bound_allows_is_found_with_yaw_given_up() -> None:
     traj = plan.trajectory
     np.testing.assert_allclose(traj.derivs(traj.t_end_s)[1:], 0.0, atol=1e-9)
     assert plan.certificate.yaw_shift_max == c_max
+    assert plan.certificate.grace_s == 0.2 and plan.certificate.pwm_grace_s == 0.0
+    pwm, _ = grid_pwm_and_pitch(traj, 801)  # every sample: the PWM bounds have no grace
+    assert all(_fits_with_shift(u, c_max) for u in pwm)
+    assert np.max(pwm[:, 1]) > POST.pwm_hi(P)[1] + SECANTS  # it does count on the shift
+
+
+def test_the_grace_is_for_the_angles_the_pwm_bounds_hold_from_the_first_instant() -> None:
+    """The paper-lab state at t_r with a yaw shift of 0.0015: with the angles' grace alone
+    no stop fits; a grace on the PWM too lets one ask more of the motors than a shift can
+    give, but only while that grace lasts (what the decision falls back on when nothing
+    else fits)."""
+    d0 = start(17.3, 0.3, -0.8, -0.14)
+    c_max = 0.0015
+    angles_only = replace(POST, grace_s=0.2, yaw_shift_max=c_max)
+    with pytest.raises(InfeasibleError):
+        plan_stop(P, 3.0, d0, angles_only)
+    plan = plan_stop(P, 3.0, d0, replace(angles_only, pwm_grace_s=0.2))
+    assert plan.certificate.pwm_grace_s == 0.2
+    traj = plan.trajectory
+    t = np.linspace(traj.t0_s, traj.t_end_s, 801)
     pwm, _ = grid_pwm_and_pitch(traj, 801)
-    after_grace = np.linspace(traj.t0_s, traj.t_end_s, 801) >= traj.t0_s + 0.2
-    hi, lo = POST.pwm_hi(P) + 2e-6, POST.pwm_lo(P) - 1e-9  # 2e-6: the secants, as above
+    fits = np.array([_fits_with_shift(u, c_max) for u in pwm])
+    late = t >= traj.t0_s + 0.2
+    assert fits[late].all() and not fits[~late].all()
+
+
+# The planner's secants to fourth order are 5.6e-6 short of the exact cosines on motor 2
+# at 20 deg of pitch (2e-6 at 17 deg).
+SECANTS = 1e-5
+
+
+def _fits_with_shift(u: np.ndarray, c_max: float) -> bool:
+    """An LP (scipy's HiGHS): some shift within ``c_max`` puts all four inside POST."""
+    hi, lo = POST.pwm_hi(P) + SECANTS, POST.pwm_lo(P) - 1e-9
     n = YAW_DIRECTION
-    for u in pwm[after_grace]:
-        res = linprog(
-            [0.0],
-            A_ub=np.r_[n, -n][:, None],
-            b_ub=np.r_[hi - u, u - lo],
-            bounds=[(-c_max, c_max)],
-            method="highs",
-        )
-        assert res.status == 0, u
-    assert np.max(pwm[after_grace][:, 1]) > hi[1]  # it does count on the shift
+    res = linprog(
+        [0.0],
+        A_ub=np.r_[n, -n][:, None],
+        b_ub=np.r_[hi - u, u - lo],
+        bounds=[(-c_max, c_max)],
+        method="highs",
+    )
+    return bool(res.status == 0)
