@@ -7,6 +7,7 @@ the same object runs live, in lockstep and in replay.
 from __future__ import annotations
 
 import math
+from concurrent.futures import Executor, Future
 from dataclasses import dataclass
 
 import numpy as np
@@ -21,7 +22,7 @@ from companion.control import (
     forecast_feedback,
     saturate,
 )
-from companion.decision import Situation, decide
+from companion.decision import Decision, Situation, decide
 from companion.errors import InfeasibleError
 from companion.events import Event, EventKind
 from companion.fdd.diagnosis import Diagnoser, Diagnosis, Phase
@@ -30,7 +31,8 @@ from companion.fdd.ukf import Estimate, FaultEstimator
 from companion.heading import to_heading_frame
 from companion.mission import Mission
 from companion.model import ModelParams
-from companion.planning.quadrotor import feedforward_wrench, mixer, reference_state
+from companion.planning.certificate import Certificate
+from companion.planning.quadrotor import Limits, feedforward_wrench, mixer, reference_state
 from companion.pwm import quantize
 from companion.replan_config import AllocationKind
 from companion.requests import GoTo, Land, Request, SetParam, StartRoute, Terminate, UploadRoute
@@ -75,6 +77,17 @@ def measured_flat_state(p: ModelParams, x: np.ndarray) -> np.ndarray:
     return d
 
 
+def _assumed(cert: Certificate, post: Limits) -> str:
+    """What a decision assumed: the reserve on the weakest motor, the error at t_r."""
+    fb = cert.feedback
+    assert fb is not None
+    weakest = int(np.argmin(post.gamma))
+    return (
+        f"reserve {post.pwm_reserve[weakest]:.4f} on motor {weakest + 1}, "
+        f"error {fb.position_error_m * 100:.1f} cm"
+    )
+
+
 GROUND_CONTACT_M = 0.02  # measured height below which the vehicle touches the ground
 UNTRUSTED_AFTER_GROUND_S = 1.0
 FORECAST_DT_S = 0.01  # grid of the feedback forecast at t_r
@@ -84,11 +97,32 @@ MAX_INTEGRATION_STEP_S = 0.05  # a gap in the telemetry never winds the integrat
 LANDED_M = 0.05  # a landing's reference at rest and the vehicle this low: motors stop
 
 
+@dataclass(frozen=True)
+class _Search:
+    """A decision asked for at t_r: answered at once, or later from beside the loop."""
+
+    t_r_s: float
+    post: Limits
+    integrators_at_tr: np.ndarray
+    future: Future[Decision]
+
+
 class CompanionCore:
-    def __init__(self, scenario: CompanionScenario, gains: LqrGains | None = None) -> None:
+    def __init__(
+        self,
+        scenario: CompanionScenario,
+        gains: LqrGains | None = None,
+        searches: Executor | None = None,
+    ) -> None:
         """``gains``: the LQR design of ``scenario`` made elsewhere (a cache, the core this
-        one replaces); None designs it here."""
+        one replaces); None designs it here. ``searches``: where the decision at t_r (the
+        check (28) and the search for a re-plan) runs; None (lockstep) inside the period,
+        an executor (real time) beside the loop, which flies on meanwhile with the
+        compensation in force and takes the answer, made on the state at t_r, in the
+        period it is in."""
         self.scenario = scenario
+        self.searches = searches
+        self._search: _Search | None = None
         self.params = scenario.model
         self.mode = scenario.mode
         self.mission = Mission(scenario.model, scenario.mission, scenario.replan.pwm_reserve)
@@ -125,6 +159,8 @@ class CompanionCore:
         if est.reset is not None:
             events.append(Event(t_s, EventKind.ESTIMATOR_RESET, f"FDD reset: {est.reset}"))
         events.extend(self._link_events(t_s))
+        if self._search is not None and self._search.future.done():
+            events.append(self._conclude(t_s, self._search))
         events.extend(self._diagnosis_events(t_s, x, est))
         events.extend(self.mission.advance(t_s, x[POSITION]))
         derivs, started = self.mission.reference(t_s)
@@ -253,6 +289,7 @@ class CompanionCore:
         """t_r: apply the compensation and, in ftc+replan, decide on the reference."""
         self._applied = d
         self.gamma_hat = d.gamma
+        self._search = None  # a search for the diagnosis before is out of date
         integrators_at_tr = self.controller.xi.copy()
         if self.scenario.bumpless:
             # The feedback has already been fighting the fault; hand over without a jump.
@@ -270,7 +307,7 @@ class CompanionCore:
             events.append(
                 Event(t_s, EventKind.REPLAN, "re-plan: the move will be planned under (30)")
             )
-        events.append(self._decide(t_s, x, derivs, integrators_at_tr))
+        events.extend(self._decide(t_s, x, derivs, integrators_at_tr))
         return events
 
     def _control_frame(
@@ -302,14 +339,11 @@ class CompanionCore:
 
     def _decide(
         self, t_s: float, x: np.ndarray, derivs: np.ndarray, integrators_at_tr: np.ndarray
-    ) -> Event:
+    ) -> list[Event]:
         """(28) with the feedback on the remaining reference; continue or re-plan. The
-        feedback is forecast from the error in the frame the LQR works in.
-
-        A re-plan from the measured state leaves the LQR no error to hide, so it is not
-        handed over: the integrators go back to what they held at t_r. (A hand-over would
-        write into them what the saturated motor delivered before t_r, a torque bias the
-        new reference then drags along while it drains.)"""
+        feedback is forecast here, from the error in the frame the LQR works in; the
+        decision runs here too, or beside the loop (``searches``) on a snapshot of the
+        reference, and :meth:`_conclude` takes its answer."""
         mission, p = self.mission, self.params
         horizon = min(max(mission.rest_at_s() - t_s, 0.0) + FORECAST_SETTLE_S, FORECAST_MAX_S)
         xc, x_ref, _ = self._control_frame(
@@ -320,30 +354,47 @@ class CompanionCore:
             measured_flat_state(p, x),
             mission.reference_at(t_s),
             mission.trajectory(t_s),
-            mission.reference_many,
+            mission.snapshot().reference_many,
             forecast_feedback(
                 p, self.controller.gains, xc - x_ref, self.controller.xi, horizon, FORECAST_DT_S
             ),
         )
         post = mission.limits()
+        args = (p, self.scenario.replan, situation, mission.target_xyz.copy(), post)
+        if self.searches is not None:
+            running = self.searches.submit(decide, *args)
+            self._search = _Search(t_s, post, integrators_at_tr, running)
+            return []
+        future: Future[Decision] = Future()
         try:
-            dec = decide(p, self.scenario.replan, situation, mission.target_xyz, post)
+            future.set_result(decide(*args))
         except InfeasibleError as exc:
-            return Event(t_s, EventKind.CONTINUE, f"continue (no feasible re-plan): {exc}")
-        c = dec.certificate
-        fb = c.feedback
-        assert fb is not None
-        weakest = int(np.argmin(post.gamma))
-        assumed = (
-            f"reserve {post.pwm_reserve[weakest]:.4f} on motor {weakest + 1}, "
-            f"error {fb.position_error_m * 100:.1f} cm"
-        )
+            future.set_exception(exc)
+        return [self._conclude(t_s, _Search(t_s, post, integrators_at_tr, future))]
+
+    def _conclude(self, t_s: float, done: _Search) -> Event:
+        """Take a finished decision at ``t_s`` (t_r itself unless it ran beside the loop).
+
+        A re-plan from the measured state leaves the LQR no error to hide, so it is not
+        handed over: the integrators go back to what they held at t_r. (A hand-over would
+        write into them what the saturated motor delivered before t_r, a torque bias the
+        new reference then drags along while it drains.)"""
+        self._search = None
+        late = ""
+        if t_s > done.t_r_s:  # beside the loop: say on what state, and how late
+            late = f" [on the state at {done.t_r_s:.3f}s, in force {t_s - done.t_r_s:.3f}s later]"
+        try:
+            dec = done.future.result()
+        except InfeasibleError as exc:
+            return Event(t_s, EventKind.CONTINUE, f"continue (no feasible re-plan): {exc}{late}")
+        mission, c = self.mission, dec.certificate
+        assumed = _assumed(c, done.post)
         if not dec.replan:
-            text = f"continue: {dec.reason}, least margin {min(c.margins.values()):.4f} ({assumed})"
-            return Event(t_s, EventKind.CONTINUE, text, c)
-        mission.replace_from(t_s, dec.segments)
+            text = f"continue: {dec.reason}, least margin {min(c.margins.values()):.4f}"
+            return Event(t_s, EventKind.CONTINUE, f"{text} ({assumed}){late}", c)
+        mission.replace_from(done.t_r_s, dec.segments)
         if dec.from_measured:
-            self.controller.xi[:] = integrators_at_tr
+            self.controller.xi[:] = done.integrators_at_tr
         self.replanned = True
         if not mission.pending:  # a re-plan of the hold before the move is not the move's
             self._t_frep_s = c.t_f_s
@@ -358,7 +409,7 @@ class CompanionCore:
             t_s,
             EventKind.REPLAN,
             f"re-plan ({dec.strategy.value}): {dec.reason} ({assumed}); "
-            f"t_frep {c.t_f_s:.2f}s, arrive at {dec.arrival_s:.2f}s{stop}",
+            f"t_frep {c.t_f_s:.2f}s, arrive at {dec.arrival_s:.2f}s{stop}{late}",
             c,
         )
 

@@ -154,7 +154,9 @@ def decide(
     post: Limits,
 ) -> Decision:
     """Continue or re-plan at ``sit.t_r_s`` under the post-fault bounds ``post`` (which
-    carry the reserve: the check and every new plan keep it)."""
+    carry the reserve: the check and every new plan keep it). Pure, and it reads only
+    ``sit`` (its ``reference_many`` a snapshot): it may run beside the control loop. Raises
+    :class:`InfeasibleError` when (28) fails and no re-plan fits."""
     cert = check_with_feedback(p, sit, replace(post, yaw_shift_max=0.0), post.yaw_free)
     if holds(cert):
         return Decision(False, "(28) holds with the feedback", (), cert, None, None)

@@ -12,7 +12,7 @@ under (30).
 from __future__ import annotations
 
 import math
-from dataclasses import replace
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -36,6 +36,24 @@ JOIN_MIN_HEIGHT_M = 0.1  # a hold lower than this is taken at the start's height
 LAND_SPEED_MPS = 0.2  # average descent speed of a landing
 DEFAULT_RADIUS_M = 0.1  # a waypoint is reached this close (a mission item's radius 0)
 Gamma = tuple[float, float, float, float]
+
+
+@dataclass(frozen=True)
+class Reference:
+    """A mission's segments at one instant (each segment is immutable)."""
+
+    segments: tuple[Segment, ...]
+
+    def reference_many(self, times_s: np.ndarray) -> np.ndarray:
+        """The reference at many (increasing) times: shape (len(times_s), 5, 3)."""
+        times = np.asarray(times_s, float)
+        out = np.empty((times.size, 5, 3))
+        starts = np.array([s.t0_s for s in self.segments])
+        which = np.searchsorted(starts, times, side="right") - 1
+        for k in np.unique(which):
+            sel = which == k
+            out[sel] = self.segments[int(k)].reference.derivs_many(times[sel])
+        return out
 
 
 class Mission:
@@ -94,14 +112,11 @@ class Mission:
 
     def reference_many(self, times_s: np.ndarray) -> np.ndarray:
         """:meth:`reference_at` at many (increasing) times: shape (len(times_s), 5, 3)."""
-        times = np.asarray(times_s, float)
-        out = np.empty((times.size, 5, 3))
-        starts = np.array([s.t0_s for s in self.segments])
-        which = np.searchsorted(starts, times, side="right") - 1
-        for k in np.unique(which):
-            sel = which == k
-            out[sel] = self.segments[int(k)].reference.derivs_many(times[sel])
-        return out
+        return self.snapshot().reference_many(times_s)
+
+    def snapshot(self) -> Reference:
+        """The reference as it stands now, frozen: what a decision beside the loop reads."""
+        return Reference(tuple(self.segments))
 
     def rest_at_s(self) -> float:
         """When the last segment comes to rest."""

@@ -34,6 +34,7 @@ from companion.log.record import record_request, record_step
 from companion.log.scoring import Metrics
 from companion.log.writer import Recorder
 from companion.pwm import pwm_norm_to_us
+from companion.searches import SearchesAfterSend
 
 PLANT_LINK_ID = 1  # MAVLink 2 signing link id of the companion's plant link
 LATENCY_BINS_US = 100_000  # step latencies are kept to 100 ms, 1 us resolution
@@ -69,6 +70,7 @@ class Session:
     counters: LinkCounters = field(default_factory=LinkCounters)
     stop_requested: bool = False
     signing_key: bytes | None = None  # MAVLink 2 signing on the plant link (SPEC 4)
+    searches: SearchesAfterSend | None = None  # real time: the core's decisions, beside the loop
 
     def __post_init__(self) -> None:
         self.codec = new_codec()
@@ -124,6 +126,8 @@ class Session:
             # the order sent: signed frames must carry increasing time stamps.
             self._housekeeping(step, t_s)
             self._send_plant(command.pack(self.codec))
+            if self.searches is not None:  # a decision asked for this period starts now
+                self.searches.start()
             if self.recorder is not None:
                 self.recorder.end_step()
             self._latency_us[min((time.perf_counter_ns() - t_in) // 1000, LATENCY_BINS_US - 1)] += 1
@@ -311,7 +315,9 @@ class Session:
         estimator's state, the integrators, the compensation) carries over the jump; a
         fresh core picks the vehicle up where the new plant has it."""
         self.plant_restarts += 1
-        self.core = CompanionCore(self.core.scenario, self.core.controller.gains)
+        self.core = CompanionCore(
+            self.core.scenario, self.core.controller.gains, self.core.searches
+        )
         self.assembler = StateAssembler()  # no half of the old plant's state pairs with the new
         text = (
             f"plant restarted: time went back from {t_before_ms / 1000:.3f} s "

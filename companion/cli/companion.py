@@ -29,6 +29,7 @@ from companion.link.ground_station import GroundStation
 from companion.link.udp import UdpServerLink, is_loopback, open_link, parse_url
 from companion.log.record import RecordingLink
 from companion.log.writer import Recorder
+from companion.searches import SearchesAfterSend
 from companion.session import LinkError, Session
 from companion.state import ITH, IX, IY, IZ
 
@@ -87,7 +88,8 @@ def main(argv: list[str] | None = None) -> int:
                 f"--plant {args.plant!r}: the companion connects: use udpout:HOST:PORT"
             )
         key = load_signing_key(args.signing_key) if args.signing_key else None
-        core = CompanionCore(sc, cached_design(sc.model, sc.lqr))
+        searches = SearchesAfterSend() if args.realtime else None
+        core = CompanionCore(sc, cached_design(sc.model, sc.lqr), searches)
         plant = open_link(args.plant)
         gcs_link = open_link(args.gcs) if args.gcs else None
         recorder = _recorder(args, sc) if args.record else None
@@ -105,7 +107,13 @@ def main(argv: list[str] | None = None) -> int:
                 flush=True,
             )
     session = Session(
-        core, plant, None, lockstep=not args.realtime, recorder=recorder, signing_key=key
+        core,
+        plant,
+        None,
+        lockstep=not args.realtime,
+        recorder=recorder,
+        signing_key=key,
+        searches=searches,
     )
     if gcs_link is not None:
         link = gcs_link if recorder is None else RecordingLink(gcs_link, recorder, session.log_ns)
@@ -128,6 +136,8 @@ def main(argv: list[str] | None = None) -> int:
             gcs_link.close()
         if recorder is not None:
             recorder.close(_loggable(session.last_summary) if session.last_summary else None)
+        if searches is not None:
+            searches.shutdown(wait=False, cancel_futures=True)
     _write_result(args, summary)
     return 130 if summary["interrupted"] else 0
 

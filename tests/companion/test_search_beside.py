@@ -1,0 +1,143 @@
+"""The re-plan search beside the control loop (real time): the core flies on while it runs
+and takes its answer, planned on the state at t_r, in the period the answer is in."""
+
+from __future__ import annotations
+
+import sys
+import time
+from collections.abc import Callable
+from concurrent.futures import Executor, Future
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+
+from companion import scenario as cs
+from companion.core import CompanionCore
+from companion.errors import InfeasibleError
+from companion.events import Event, EventKind
+from companion.searches import SearchesAfterSend
+from companion.state import state_vector
+from sitl import scenario as ss
+from sitl.plant import Plant
+
+PAPER_LAB = Path(__file__).resolve().parents[2] / "scenarios" / "paper-lab.toml"
+
+
+class HeldSearches(Executor):
+    """Runs what it is given only when the test says so: a slow thread, deterministically."""
+
+    def __init__(self) -> None:
+        self.waiting: list[tuple[Future[Any], Callable[..., Any], tuple[Any, ...]]] = []
+
+    def submit(self, fn: Callable[..., Any], /, *args: Any, **kwargs: Any) -> Future[Any]:
+        future: Future[Any] = Future()
+        self.waiting.append((future, fn, args))
+        return future
+
+    def finish(self) -> None:
+        for future, fn, args in self.waiting:
+            try:
+                future.set_result(fn(*args))
+            except InfeasibleError as exc:
+                future.set_exception(exc)
+        self.waiting.clear()
+
+
+def fly(core: CompanionCore, until_s: float, each: Callable[[float], None]) -> list[Event]:
+    plant = Plant(ss.load(PAPER_LAB), np.random.default_rng(1))
+    events: list[Event] = []
+    while plant.t_s < until_s - 1e-9:
+        m = plant.measure()
+        t = round(plant.t_s, 3)
+        out = core.step(t, state_vector(m.pos_xyz_m, m.vel_xyz_mps, m.euler_rad, m.rates_radps))
+        events.extend(out.events)
+        each(t)
+        plant.step(tuple(float(u) for u in out.pwm_norm))  # type: ignore[arg-type]
+    return events
+
+
+def decisions(events: list[Event]) -> list[Event]:
+    return [e for e in events if e.kind in (EventKind.REPLAN, EventKind.CONTINUE)]
+
+
+def test_a_search_beside_the_loop_decides_as_inside_it_and_says_how_late() -> None:
+    sc = cs.load(PAPER_LAB)
+    (inline,) = decisions(fly(CompanionCore(sc), 8.0, lambda t: None))
+    assert inline.kind is EventKind.REPLAN and "in force" not in inline.text
+    held = HeldSearches()
+    core = CompanionCore(sc, searches=held)
+    started: list[float] = []
+
+    def each(t: float) -> None:  # answer 60 periods (0.3 s) after the search was asked for
+        if held.waiting and not started:
+            started.append(t)
+        if started and t >= started[0] + 0.3 - 1e-9 and held.waiting:
+            held.finish()
+
+    (late,) = decisions(fly(core, 8.0, each))
+    t_r = inline.t_s
+    assert started == [t_r] and late.t_s == round(t_r + 0.305, 3)  # taken the period after
+    assert late.kind is EventKind.REPLAN
+    assert late.text == f"{inline.text} [on the state at {t_r:.3f}s, in force 0.305s later]"
+    assert late.certificate == inline.certificate  # the same plan, from the same state
+    assert core.replanned and core.t_frep_s == inline.certificate.t_f_s  # type: ignore[union-attr]
+
+
+def test_while_the_search_runs_the_vehicle_flies_on_with_the_compensation() -> None:
+    held = HeldSearches()
+    core = CompanionCore(cs.load(PAPER_LAB), searches=held)
+    seen: list[tuple[float, bool]] = []
+    fly(core, 7.0, lambda t: seen.append((t, bool(held.waiting))))
+    waiting = [t for t, w in seen if w]
+    assert waiting and waiting[-1] == 6.995  # never answered: still flying on at the end
+    assert core.gamma_hat is not None and not core.replanned
+    assert core.mission.plan is not None and core.mission.trajectory(7.0) is not None
+
+
+def test_a_real_thread_gives_the_same_decision() -> None:
+    """What ``qball-companion --realtime`` uses: started once the period's command is out."""
+    sc = cs.load(PAPER_LAB)
+    (inline,) = decisions(fly(CompanionCore(sc), 8.0, lambda t: None))
+    switch = sys.getswitchinterval()
+    searches = SearchesAfterSend()
+    try:
+        core = CompanionCore(sc, searches=searches)
+
+        def each(t: float) -> None:  # the session: start after sending; then a real period
+            searches.start()
+            if core._search is not None:
+                time.sleep(core.params.control_period_s)
+
+        (beside,) = decisions(fly(core, 8.0, each))
+    finally:
+        searches.shutdown()
+        sys.setswitchinterval(switch)
+    assert beside.kind is EventKind.REPLAN and beside.t_s > inline.t_s
+    assert beside.text.startswith(inline.text) and "in force" in beside.text
+    assert beside.certificate == inline.certificate
+
+
+def test_searches_start_only_when_told_and_pass_on_what_they_raise() -> None:
+    switch = sys.getswitchinterval()
+    searches = SearchesAfterSend()
+    try:
+        assert sys.getswitchinterval() == 0.0005
+        ok = searches.submit(lambda a, b: a + b, 2, 3)
+
+        def infeasible() -> None:
+            raise InfeasibleError("nothing fits")
+
+        bad = searches.submit(infeasible)
+        time.sleep(0.05)
+        assert not ok.done() and not bad.done()  # queued: the period's command is not out
+        searches.start()
+        assert ok.result(timeout=5) == 5
+        with pytest.raises(InfeasibleError, match="nothing fits"):
+            bad.result(timeout=5)
+        never = searches.submit(lambda: 1)
+    finally:
+        searches.shutdown()
+        sys.setswitchinterval(switch)
+    assert not never.done()  # shut down before it started: it never runs
