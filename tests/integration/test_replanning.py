@@ -165,3 +165,31 @@ def test_a_growing_and_an_intermittent_fault_are_followed(
     r = fly(sitl_factory, tmp_path, blink, "--mode", "ftc", name="blink")
     named = [tuple(sorted(d["losses"])) for d in r["diagnoses"]]
     assert named[:4] == [("4",), (), ("4",), ()]  # on at 1 s, off at 2 s, on at 3 s, off at 4 s
+
+
+def test_in_real_time_the_decision_is_made_beside_the_loop(
+    sitl_factory: Any, tmp_path: Path
+) -> None:
+    """The two processes on the wall clock: the companion flies on while its decision runs
+    on a thread, and takes the re-plan, made on the state at t_r, when it is ready."""
+    log = tmp_path / "rt.mcap"
+    r = fly(
+        sitl_factory,
+        tmp_path,
+        PAPER_LAB,
+        "--mode",
+        "ftc+replan",
+        "--realtime",
+        "--duration-s",
+        "9",
+        "--record",
+        str(log),
+        plant_args=("--realtime",),
+    )
+    said = [d for d in decisions(log) if d["kind"] in ("continue", "replan")]
+    assert said and said[0]["kind"] == "replan", said
+    first = said[0]
+    assert "(28) fails: motor 2 upper" in first["text"]
+    t_r = r["t_r_s"]
+    assert f"[on the state at {t_r:.3f}s, in force " in first["text"]
+    assert r["replanned"] is True and min(first["certificate"]["margins"].values()) >= 0.0
