@@ -104,6 +104,7 @@ class _Search:
     t_r_s: float
     post: Limits
     integrators_at_tr: np.ndarray
+    revision: int  # the mission's reference it was made on
     future: Future[Decision]
 
 
@@ -363,14 +364,15 @@ class CompanionCore:
         args = (p, self.scenario.replan, situation, mission.target_xyz.copy(), post)
         if self.searches is not None:
             running = self.searches.submit(decide, *args)
-            self._search = _Search(t_s, post, integrators_at_tr, running)
+            self._search = _Search(t_s, post, integrators_at_tr, mission.revision, running)
             return []
         future: Future[Decision] = Future()
         try:
             future.set_result(decide(*args))
         except InfeasibleError as exc:
             future.set_exception(exc)
-        return [self._conclude(t_s, _Search(t_s, post, integrators_at_tr, future))]
+        asked = _Search(t_s, post, integrators_at_tr, mission.revision, future)
+        return [self._conclude(t_s, asked)]
 
     def _conclude(self, t_s: float, done: _Search) -> Event:
         """Take a finished decision at ``t_s`` (t_r itself unless it ran beside the loop).
@@ -380,14 +382,22 @@ class CompanionCore:
         write into them what the saturated motor delivered before t_r, a torque bias the
         new reference then drags along while it drains.)"""
         self._search = None
-        late = ""
+        mission, late = self.mission, ""
         if t_s > done.t_r_s:  # beside the loop: say on what state, and how late
             late = f" [on the state at {done.t_r_s:.3f}s, in force {t_s - done.t_r_s:.3f}s later]"
+            stale = self._stale(done)
+            if stale:
+                return Event(t_s, EventKind.CONTINUE, f"decision dropped: {stale}{late}")
         try:
             dec = done.future.result()
         except InfeasibleError as exc:
             return Event(t_s, EventKind.CONTINUE, f"continue (no feasible re-plan): {exc}{late}")
-        mission, c = self.mission, dec.certificate
+        except Exception as exc:  # beside the loop, a bug must not stop the flight
+            if not late:
+                raise
+            why = f"{type(exc).__name__}: {exc}"
+            return Event(t_s, EventKind.CONTINUE, f"decision failed ({why}){late}")
+        c = dec.certificate
         assumed = _assumed(c, done.post)
         if not dec.replan:
             text = f"continue: {dec.reason}, least margin {min(c.margins.values()):.4f}"
@@ -412,6 +422,16 @@ class CompanionCore:
             f"t_frep {c.t_f_s:.2f}s, arrive at {dec.arrival_s:.2f}s{stop}{late}",
             c,
         )
+
+    def _stale(self, done: _Search) -> str:
+        """Why a decision made beside the loop no longer applies ('' if it does): the
+        reference changed meanwhile (a goal, a route, a landing, the move's start; all
+        planned under (30) already), or the motors were stopped."""
+        if self.motors_stopped:
+            return "the motors are stopped"
+        if self.mission.revision != done.revision:
+            return "the reference changed while it was made"
+        return ""
 
     @property
     def t_frep_s(self) -> float | None:

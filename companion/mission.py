@@ -67,6 +67,7 @@ class Mission:
         self.segments: list[Segment] = [
             Segment(0.0, rest_to_rest_trajectory(start, start, 0.0, 0.0))
         ]
+        self.revision = 0  # counts the changes of the reference (a decision beside the loop)
         self.goal_xyz = np.array(ned_to_xyz(*spec.goal_ned_m))
         self.plan: Plan | None = None  # the first plan of the mission (t_f_s)
         self.pending = True  # the move has not started yet
@@ -156,6 +157,7 @@ class Mission:
             up = np.array([measured[0][0], measured[0][1], self.start_xyz[2]])
             hold = rest_to_rest_trajectory(up, up, t_s, 0.0)
         self.segments = [Segment(t_s, hold)]
+        self.revision += 1
         self.start_xyz = hold.goal_xyz
         if float(np.linalg.norm(self.goal_xyz - self.start_xyz)) <= JOIN_OFFSET_M:
             self.pending = False  # already there: hold
@@ -294,6 +296,7 @@ class Mission:
     def replace_from(self, t_s: float, segments: tuple[Segment, ...]) -> None:
         """Drop every segment after ``t_s`` and follow ``segments`` instead."""
         self.segments = [s for s in self.segments if s.t0_s <= t_s] + list(segments)
+        self.revision += 1
 
     def adopt(self, plan: Plan, t_s: float, why: str) -> Event:
         self.replace_from(t_s, (Segment(plan.trajectory.t0_s, plan.trajectory),))

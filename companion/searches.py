@@ -37,6 +37,10 @@ class SearchesAfterSend(Executor):
         self._queued.clear()
 
     def shutdown(self, wait: bool = True, *, cancel_futures: bool = False) -> None:
+        """Stop the thread; what was never started is cancelled. A search already running
+        runs to its end (a thread cannot be stopped), its answer unread."""
+        for future, _, _ in self._queued:
+            future.cancel()
         self._queued.clear()
         self._pool.shutdown(wait=wait, cancel_futures=cancel_futures)
 

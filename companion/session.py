@@ -70,7 +70,6 @@ class Session:
     counters: LinkCounters = field(default_factory=LinkCounters)
     stop_requested: bool = False
     signing_key: bytes | None = None  # MAVLink 2 signing on the plant link (SPEC 4)
-    searches: SearchesAfterSend | None = None  # real time: the core's decisions, beside the loop
 
     def __post_init__(self) -> None:
         self.codec = new_codec()
@@ -126,8 +125,8 @@ class Session:
             # the order sent: signed frames must carry increasing time stamps.
             self._housekeeping(step, t_s)
             self._send_plant(command.pack(self.codec))
-            if self.searches is not None:  # a decision asked for this period starts now
-                self.searches.start()
+            if isinstance(self.core.searches, SearchesAfterSend):  # asked for this period
+                self.core.searches.start()
             if self.recorder is not None:
                 self.recorder.end_step()
             self._latency_us[min((time.perf_counter_ns() - t_in) // 1000, LATENCY_BINS_US - 1)] += 1

@@ -107,13 +107,7 @@ def main(argv: list[str] | None = None) -> int:
                 flush=True,
             )
     session = Session(
-        core,
-        plant,
-        None,
-        lockstep=not args.realtime,
-        recorder=recorder,
-        signing_key=key,
-        searches=searches,
+        core, plant, None, lockstep=not args.realtime, recorder=recorder, signing_key=key
     )
     if gcs_link is not None:
         link = gcs_link if recorder is None else RecordingLink(gcs_link, recorder, session.log_ns)

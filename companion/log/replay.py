@@ -3,20 +3,28 @@
 ``rerun`` feeds the recorded telemetry to a fresh :class:`CompanionCore` built from the
 scenario stored in the log, exactly as the live session did (every new state once, in
 order, the ground station's goals at the step they were applied), and compares its
-commands and decisions with the recorded ones. Lockstep logs reproduce bit for bit.
+commands and decisions with the recorded ones. Lockstep logs reproduce bit for bit; a
+real-time log's decisions made beside the loop are released in the periods the log says
+they came in (:class:`ReplayedSearches`).
 """
 
 from __future__ import annotations
 
 import dataclasses
+import math
+import re
 import time
 import tomllib
+from collections.abc import Callable
+from concurrent.futures import Executor, Future
 from dataclasses import dataclass
+from functools import partial
 from pathlib import Path
 from typing import Any
 
 from companion import scenario as scenario_mod
 from companion.core import CompanionCore
+from companion.decision import Situation
 from companion.errors import ConfigError
 from companion.link.codec import new_codec, parse_datagram, u32
 from companion.link.telemetry import StateAssembler
@@ -74,7 +82,9 @@ def rerun(
     mode = meta.get("versions", {}).get("mode", "nominal")
     data = apply_overrides(tomllib.loads(text), overrides or [])
     sc = dataclasses.replace(scenario_mod.parse(data), mode=scenario_mod.Mode(mode))
-    core = CompanionCore(sc)
+    realtime = meta.get("versions", {}).get("clock") == "realtime"
+    searches = ReplayedSearches(_decisions_beside(log)) if realtime else None
+    core = CompanionCore(sc, searches=searches)
     codec = new_codec()
     assembler = StateAssembler()
     recorded_cmds: dict[int, tuple[int, ...]] = {}
@@ -107,6 +117,8 @@ def rerun(
                 continue
             last_ms, x = got
             t_s = last_ms / 1000.0
+            if searches is not None:
+                searches.release(t_s)
             out = core.step(t_s, x)
             cmd = tuple(pwm_norm_to_us(out.pwm_norm, sc.model.pwm_max_norm))
             want = recorded_cmds[u32(last_ms * 1000)]
@@ -124,6 +136,50 @@ def rerun(
     if missing > 0 and len(diffs) < max_differences:
         diffs.append(Difference(step, last_ms / 1000.0, "steps", len(recorded_cmds), step))
     return Comparison(step, events, diffs)
+
+
+BESIDE = re.compile(r"\[on the state at (\d+\.\d+)s, in force \d+\.\d+s later\]$")
+
+
+def _decisions_beside(log: str | Path) -> dict[float, float]:
+    """A real-time log's decisions made beside the loop: t_r -> the period they came in."""
+    taken = {}
+    for m in messages(log, ("/companion/decision",)):
+        d = m.json()
+        found = BESIDE.search(d.get("text", ""))
+        if found:
+            taken[float(found.group(1))] = float(d["t_s"])
+    return taken
+
+
+class ReplayedSearches(Executor):
+    """The decisions of a real-time log as the flight took them: each is made at once, and
+    its answer released in the period the log says it came in (the event's "[on the state
+    at T, in force D later]"); one the flight never took is never released."""
+
+    def __init__(self, taken: dict[float, float]) -> None:
+        self._taken = taken
+        self._held: list[tuple[float, Future[Any], Callable[[], Any]]] = []
+
+    def submit(self, fn: Callable[..., Any], /, *args: Any, **kwargs: Any) -> Future[Any]:
+        situation = args[2]  # decide(p, cfg, situation, goal, post), as the core asks
+        assert isinstance(situation, Situation)
+        future: Future[Any] = Future()
+        at = self._taken.get(round(situation.t_r_s, 3), math.inf)
+        try:
+            result = fn(*args, **kwargs)
+        except Exception as exc:  # handed on as the thread would
+            self._held.append((at, future, partial(future.set_exception, exc)))
+        else:
+            self._held.append((at, future, partial(future.set_result, result)))
+        return future
+
+    def release(self, t_s: float) -> None:
+        """Answer what the flight took in the period at ``t_s`` (before its step)."""
+        due = [h for h in self._held if h[0] <= t_s + 1e-9]
+        self._held = [h for h in self._held if h[0] > t_s + 1e-9]
+        for _, _, answer in due:
+            answer()
 
 
 def restream(log: str | Path, url: str, speed: float) -> int:

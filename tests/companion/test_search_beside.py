@@ -17,6 +17,7 @@ from companion import scenario as cs
 from companion.core import CompanionCore
 from companion.errors import InfeasibleError
 from companion.events import Event, EventKind
+from companion.requests import Land
 from companion.searches import SearchesAfterSend
 from companion.state import state_vector
 from sitl import scenario as ss
@@ -41,6 +42,15 @@ class HeldSearches(Executor):
             try:
                 future.set_result(fn(*args))
             except InfeasibleError as exc:
+                future.set_exception(exc)
+        self.waiting.clear()
+
+    def finish_raising(self) -> None:
+        """As a thread would: whatever the search raises goes into its future."""
+        for future, fn, args in self.waiting:
+            try:
+                future.set_result(fn(*args))
+            except Exception as exc:
                 future.set_exception(exc)
         self.waiting.clear()
 
@@ -105,9 +115,11 @@ def test_a_real_thread_gives_the_same_decision() -> None:
     try:
         core = CompanionCore(sc, searches=searches)
 
-        def each(t: float) -> None:  # the session: start after sending; then a real period
-            searches.start()
-            if core._search is not None:
+        def each(t: float) -> None:  # the session: start after sending; then, while the
+            searches.start()  # search runs, the loop waits (a real period) until it is in
+            wall_end = time.monotonic() + 60.0
+            while t > 6.0 and core._search is not None and not core._search.future.done():
+                assert time.monotonic() < wall_end, "the search never answered"
                 time.sleep(core.params.control_period_s)
 
         (beside,) = decisions(fly(core, 8.0, each))
@@ -117,6 +129,41 @@ def test_a_real_thread_gives_the_same_decision() -> None:
     assert beside.kind is EventKind.REPLAN and beside.t_s > inline.t_s
     assert beside.text.startswith(inline.text) and "in force" in beside.text
     assert beside.certificate == inline.certificate
+
+
+def test_a_decision_made_on_a_reference_that_changed_meanwhile_is_dropped() -> None:
+    """A landing asked for while the search runs: the late re-plan, which steers to the old
+    goal, must not undo it."""
+    held = HeldSearches()
+    core = CompanionCore(cs.load(PAPER_LAB), searches=held)
+    answers: list[Event] = []
+
+    def each(t: float) -> None:
+        if held.waiting and t >= 9.0:  # near the old goal, flying on with ftc
+            answers.append(core.request(t, Land()))
+            held.finish()
+
+    events = fly(core, 10.0, each)
+    assert answers and answers[0].kind is EventKind.COMMAND, answers
+    (dropped,) = decisions(events)
+    assert dropped.kind is EventKind.CONTINUE and not core.replanned
+    assert dropped.text.startswith("decision dropped: the reference changed while it was made")
+    assert core.mission.landing
+
+
+def test_a_bug_in_a_search_beside_the_loop_does_not_stop_the_flight() -> None:
+    broken = HeldSearches()
+    core = CompanionCore(cs.load(PAPER_LAB), searches=broken)
+
+    def each(t: float) -> None:
+        for i, (future, _, args) in enumerate(broken.waiting):
+            broken.waiting[i] = (future, lambda *a: 1 / 0, args)
+        if broken.waiting and t >= 6.6:
+            broken.finish_raising()
+
+    (failed,) = decisions(fly(core, 7.0, each))
+    assert failed.text.startswith("decision failed (ZeroDivisionError: division by zero)")
+    assert core.gamma_hat is not None and not core.replanned  # compensated, flying on
 
 
 def test_searches_start_only_when_told_and_pass_on_what_they_raise() -> None:
@@ -140,4 +187,4 @@ def test_searches_start_only_when_told_and_pass_on_what_they_raise() -> None:
     finally:
         searches.shutdown()
         sys.setswitchinterval(switch)
-    assert not never.done()  # shut down before it started: it never runs
+    assert never.cancelled()  # shut down before it started: it never runs

@@ -10,6 +10,7 @@ from typing import Any
 import pytest
 from mcap.reader import make_reader
 
+from companion.log.replay import rerun
 from companion.model import ModelParams
 from tests.integration.conftest import ROOT, fly, fly_through_relay
 
@@ -181,7 +182,7 @@ def test_in_real_time_the_decision_is_made_beside_the_loop(
         "ftc+replan",
         "--realtime",
         "--duration-s",
-        "9",
+        "12",
         "--record",
         str(log),
         plant_args=("--realtime",),
@@ -193,3 +194,5 @@ def test_in_real_time_the_decision_is_made_beside_the_loop(
     t_r = r["t_r_s"]
     assert f"[on the state at {t_r:.3f}s, in force " in first["text"]
     assert r["replanned"] is True and min(first["certificate"]["margins"].values()) >= 0.0
+    # Offline, the re-run takes each decision in the period the flight took it.
+    assert rerun(log).differences == []
