@@ -38,15 +38,7 @@ class HeldSearches(Executor):
         return future
 
     def finish(self) -> None:
-        for future, fn, args in self.waiting:
-            try:
-                future.set_result(fn(*args))
-            except InfeasibleError as exc:
-                future.set_exception(exc)
-        self.waiting.clear()
-
-    def finish_raising(self) -> None:
-        """As a thread would: whatever the search raises goes into its future."""
+        """As a thread would: the answer, or whatever the search raises, into its future."""
         for future, fn, args in self.waiting:
             try:
                 future.set_result(fn(*args))
@@ -159,7 +151,7 @@ def test_a_bug_in_a_search_beside_the_loop_does_not_stop_the_flight() -> None:
         for i, (future, _, args) in enumerate(broken.waiting):
             broken.waiting[i] = (future, lambda *a: 1 / 0, args)
         if broken.waiting and t >= 6.6:
-            broken.finish_raising()
+            broken.finish()
 
     (failed,) = decisions(fly(core, 7.0, each))
     assert failed.text.startswith("decision failed (ZeroDivisionError: division by zero)")
