@@ -1,20 +1,20 @@
 """The UKF that estimates w_1..w_4 as slowly varying parameters (52), with health checks.
 
-:class:`RandomWalkUKF` is filterpy's ``UnscentedKalmanFilter`` with the measurement
-model applied to all sigma points in one numpy call and the random-walk prediction done
-directly; a test runs it against the plain filterpy filter, one Python call per sigma
-point, for identical estimates.
+:class:`RandomWalkUKF` is filterpy's ``UnscentedKalmanFilter`` (with filterpy's Merwe
+sigma points and weights) reduced to the arithmetic this model needs: the measurement
+model applied to all sigma points in one numpy call, the random-walk prediction done
+directly, no per-call checks. A test runs it against the plain filterpy filter, one
+Python call per sigma point, for identical estimates.
 """
 
 from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any
 
 import numpy as np
 from filterpy.kalman import MerweScaledSigmaPoints, UnscentedKalmanFilter
-from filterpy.kalman.unscented_transform import unscented_transform
+from scipy.linalg import get_lapack_funcs
 
 from companion.fdd.config import UkfConfig
 from companion.fdd.model import N_OBS, MotorLag, observation, predict_outputs
@@ -23,59 +23,68 @@ from companion.model import ModelParams
 N_PARAMS = 4
 
 
-class RandomWalkUKF(UnscentedKalmanFilter):
-    """filterpy's UKF for the random walk of (52), ``w' = 0 + v``, with hx on all sigma points.
+class RandomWalkUKF:
+    """filterpy's UKF for the random walk of (52), ``w' = 0 + v``, operation for operation.
 
     The prediction is ``x, P + Q`` exactly: filterpy's ``predict`` would draw sigma
     points, pass them through the identity, recombine them into the same x and P (plus Q)
-    and draw them again, two Cholesky factorisations and an unscented transform to add Q.
-    ``update`` evaluates ``hx`` on all sigma points in one numpy call; the arithmetic is
-    filterpy's. The plain filter in the tests checks that the estimates agree.
+    and draw them again. The rest is filterpy's arithmetic with the same numpy and LAPACK
+    calls in the same order (the sigma points of ``MerweScaledSigmaPoints`` from the upper
+    Cholesky factor, ``unscented_transform``, the gain from ``np.linalg.inv(S)``) without
+    its per-call checks and copies, and ``hx`` on all sigma points in one numpy call. The
+    plain filterpy filter (one Python call per sigma point) in the tests and in
+    ``bench/fdd_bench.py`` checks that the estimates agree.
     """
 
-    x: np.ndarray
-    P: np.ndarray
+    def __init__(self, points: MerweScaledSigmaPoints, hx: Callable[..., np.ndarray]) -> None:
+        n = points.n
+        self.hx = hx
+        self.Wm, self.Wc = points.Wm, points.Wc
+        self._Wc_diag = np.diag(self.Wc)  # unscented_transform's np.diag(Wc)
+        self._Wc_col = self.Wc[:, None]
+        lambda_ = points.alpha**2 * (n + points.kappa) - n  # as filterpy computes it
+        self._scale = lambda_ + n
+        self._potrf = get_lapack_funcs(("potrf",), (np.zeros((n, n)),))[0]
+        self.x = np.zeros(n)
+        self.P = np.eye(n)
+        self.Q = np.zeros((n, n))
+        self.R = np.eye(N_OBS)
+        self.sigmas_f = np.zeros((2 * n + 1, n))
+        self.y: np.ndarray | None = None  # the last innovation
+        self.SI: np.ndarray | None = None  # the inverse of its covariance
 
-    def predict(
-        self,
-        dt: float | None = None,
-        UT: Any = None,
-        fx: Callable[..., Any] | None = None,
-        **fx_args: Any,
-    ) -> None:
+    def predict(self) -> None:
+        """(52)'s random walk: ``P + Q``, then the sigma points of filterpy's Merwe set."""
         self.P = self.P + self.Q
-        self.sigmas_f = self.points_fn.sigma_points(self.x, self.P)
-        self.x_prior = self.x.copy()
-        self.P_prior = self.P.copy()
+        scaled = self._scale * self.P
+        if not np.isfinite(scaled).all():  # scipy's check_finite
+            raise ValueError("array must not contain infs or NaNs")
+        U, info = self._potrf(scaled, lower=0, clean=1)
+        if info > 0:
+            raise np.linalg.LinAlgError(
+                f"{info}-th leading minor of the array is not positive definite"
+            )
+        n = U.shape[0]
+        sigmas = np.empty((2 * n + 1, n))
+        sigmas[0] = self.x
+        sigmas[1 : n + 1] = np.subtract(self.x, -U)
+        sigmas[n + 1 :] = np.subtract(self.x, U)
+        self.sigmas_f = sigmas
 
-    def update(
-        self,
-        z: np.ndarray,
-        R: np.ndarray | None = None,
-        UT: Any = None,
-        hx: Callable[..., Any] | None = None,
-        **hx_args: Any,
-    ) -> None:
-        hx = self.hx if hx is None else hx
-        R = self.R if R is None else R
-        self.sigmas_h = np.atleast_2d(hx(self.sigmas_f, **hx_args))
-        zp, self.S = unscented_transform(
-            self.sigmas_h, self.Wm, self.Wc, R, self.z_mean, self.residual_z
-        )
-        self.SI = self.inv(self.S)
+    def update(self, z: np.ndarray, **hx_args: np.ndarray) -> None:
+        """The measurement update of filterpy's ``UnscentedKalmanFilter.update``."""
+        sigmas_h = self.hx(self.sigmas_f, **hx_args)
+        zp = np.dot(self.Wm, sigmas_h)
+        y_h = sigmas_h - zp[np.newaxis, :]
+        S = np.dot(y_h.T, np.dot(self._Wc_diag, y_h))
+        S += self.R
+        self.SI = np.linalg.inv(S)
         dx = self.sigmas_f - self.x
-        dz = self.sigmas_h - zp
-        Pxz = (self.Wc[:, None] * dx).T @ dz
-        self.K = Pxz @ self.SI
+        dz = sigmas_h - zp
+        K = (self._Wc_col * dx).T @ dz @ self.SI
         self.y = z - zp
-        self.x = self.x + self.K @ self.y
-        self.P = self.P - self.K @ self.S @ self.K.T
-        self.z = np.array(z, copy=True)
-        self.x_post = self.x.copy()
-        self.P_post = self.P.copy()
-        self._log_likelihood = None
-        self._likelihood = None
-        self._mahalanobis = None
+        self.x = self.x + K @ self.y
+        self.P = self.P - K @ S @ K.T
 
 
 def _random_walk(sigmas: np.ndarray, dt: float) -> np.ndarray:
@@ -106,12 +115,11 @@ class FaultEstimator:
         self.resets = 0
         self.gaps = 0  # samples that did not follow the previous one by one period
 
-    def _new_filter(self) -> UnscentedKalmanFilter:
+    def _new_filter(self) -> RandomWalkUKF | UnscentedKalmanFilter:
         points = MerweScaledSigmaPoints(N_PARAMS, self.cfg.alpha, self.cfg.beta, self.cfg.kappa)
+        ukf: RandomWalkUKF | UnscentedKalmanFilter
         if self.vectorized:
-            ukf: UnscentedKalmanFilter = RandomWalkUKF(
-                N_PARAMS, N_OBS, self.dt, self._hx_all, _random_walk, points
-            )
+            ukf = RandomWalkUKF(points, self._hx_all)
         else:
             ukf = UnscentedKalmanFilter(
                 N_PARAMS, N_OBS, self.dt, self._hx_one, _random_walk, points
@@ -145,7 +153,7 @@ class FaultEstimator:
         plant holds it (:mod:`companion.fdd.evidence`).
         """
         reset = None
-        if not np.all(np.isfinite(x)):  # a corrupt sample: skip it, restart the one-step model
+        if not np.isfinite(x).all():  # a corrupt sample: skip it, restart the one-step model
             self._prev_x = None
             return self._estimate(None)
         if gap_s is not None and abs(gap_s - self.dt) > 0.5 * self.dt:
@@ -163,7 +171,7 @@ class FaultEstimator:
             except (np.linalg.LinAlgError, FloatingPointError, ValueError) as exc:
                 reset = f"{type(exc).__name__}: {exc}"[:120]
             if reset is None and not (
-                np.all(np.isfinite(self.ukf.x)) and np.all(np.isfinite(self.ukf.P))
+                np.isfinite(self.ukf.x).all() and np.isfinite(self.ukf.P).all()
             ):
                 reset = "non-finite estimate"
             if reset is not None:
@@ -177,7 +185,7 @@ class FaultEstimator:
         S = getattr(self.ukf, "SI", None)
         nis = float(y @ S @ y) if y is not None and S is not None and reset is None else 0.0
         return Estimate(
-            self.ukf.x.copy(), np.sqrt(np.clip(np.diag(self.ukf.P), 0.0, None)), nis, reset
+            self.ukf.x.copy(), np.sqrt(np.maximum(self.ukf.P.diagonal(), 0.0)), nis, reset
         )
 
     def _condition(self) -> None:
@@ -186,5 +194,5 @@ class FaultEstimator:
         Positive definiteness is checked by the Cholesky factorisation that draws the next
         sigma points: a failure there raises ``LinAlgError``, which resets the filter.
         """
-        self.ukf.x = np.clip(self.ukf.x, 0.0, 1.0)
+        self.ukf.x = np.minimum(np.maximum(self.ukf.x, 0.0), 1.0)
         self.ukf.P = 0.5 * (self.ukf.P + self.ukf.P.T)
