@@ -1,26 +1,56 @@
 """The UKF that estimates w_1..w_4 as slowly varying parameters (52), with health checks.
 
-:class:`RandomWalkUKF` is filterpy's ``UnscentedKalmanFilter`` (with filterpy's Merwe
-sigma points and weights) reduced to the arithmetic this model needs: the measurement
-model applied to all sigma points in one numpy call, the random-walk prediction done
-directly, no per-call checks. A test runs it against the plain filterpy filter, one
-Python call per sigma point, for identical estimates.
+:class:`RandomWalkUKF` is filterpy's ``UnscentedKalmanFilter`` with its Merwe scaled
+sigma points, reduced to the arithmetic this model needs: the measurement model applied
+to all sigma points in one numpy call, the random-walk prediction done directly, no
+per-call checks. The plain filterpy filter, one Python call per sigma point
+(``vectorized=False``), is the reference: the tests and ``bench/fdd_bench.py`` hold the
+two to identical estimates. filterpy is imported for it only (importing ``filterpy.kalman``
+imports ``scipy.stats``, 0.3 s of every companion's start).
 """
 
 from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
-from filterpy.kalman import MerweScaledSigmaPoints, UnscentedKalmanFilter
 from scipy.linalg import get_lapack_funcs
 
 from companion.fdd.config import UkfConfig
 from companion.fdd.model import N_OBS, MotorLag, observation, predict_outputs
 from companion.model import ModelParams
 
+if TYPE_CHECKING:
+    from filterpy.kalman import UnscentedKalmanFilter
+
 N_PARAMS = 4
+
+
+@dataclass(frozen=True)
+class MerweWeights:
+    """filterpy's ``MerweScaledSigmaPoints._compute_weights``, expression for expression
+    (a test holds them to filterpy's own)."""
+
+    n: int
+    alpha: float
+    beta: float
+    kappa: float
+
+    @property
+    def lambda_(self) -> float:
+        return self.alpha**2 * (self.n + self.kappa) - self.n
+
+    def weights(self) -> tuple[np.ndarray, np.ndarray]:
+        """(Wm, Wc) of the 2n + 1 sigma points."""
+        n, lambda_ = self.n, self.lambda_
+        c = 0.5 / (n + lambda_)
+        Wc = np.full(2 * n + 1, c)
+        Wm = np.full(2 * n + 1, c)
+        Wc[0] = lambda_ / (n + lambda_) + (1 - self.alpha**2 + self.beta)
+        Wm[0] = lambda_ / (n + lambda_)
+        return Wm, Wc
 
 
 class RandomWalkUKF:
@@ -36,14 +66,13 @@ class RandomWalkUKF:
     ``bench/fdd_bench.py`` checks that the estimates agree.
     """
 
-    def __init__(self, points: MerweScaledSigmaPoints, hx: Callable[..., np.ndarray]) -> None:
+    def __init__(self, points: MerweWeights, hx: Callable[..., np.ndarray]) -> None:
         n = points.n
         self.hx = hx
-        self.Wm, self.Wc = points.Wm, points.Wc
+        self.Wm, self.Wc = points.weights()
         self._Wc_diag = np.diag(self.Wc)  # unscented_transform's np.diag(Wc)
         self._Wc_col = self.Wc[:, None]
-        lambda_ = points.alpha**2 * (n + points.kappa) - n  # as filterpy computes it
-        self._scale = lambda_ + n
+        self._scale = points.lambda_ + n  # as filterpy's sigma_points computes it
         self._potrf = get_lapack_funcs(("potrf",), (np.zeros((n, n)),))[0]
         self.x = np.zeros(n)
         self.P = np.eye(n)
@@ -116,11 +145,15 @@ class FaultEstimator:
         self.gaps = 0  # samples that did not follow the previous one by one period
 
     def _new_filter(self) -> RandomWalkUKF | UnscentedKalmanFilter:
-        points = MerweScaledSigmaPoints(N_PARAMS, self.cfg.alpha, self.cfg.beta, self.cfg.kappa)
+        """The filter: :class:`RandomWalkUKF`, or filterpy's own (the reference)."""
         ukf: RandomWalkUKF | UnscentedKalmanFilter
         if self.vectorized:
-            ukf = RandomWalkUKF(points, self._hx_all)
+            weights = MerweWeights(N_PARAMS, self.cfg.alpha, self.cfg.beta, self.cfg.kappa)
+            ukf = RandomWalkUKF(weights, self._hx_all)
         else:
+            from filterpy.kalman import MerweScaledSigmaPoints, UnscentedKalmanFilter
+
+            points = MerweScaledSigmaPoints(N_PARAMS, self.cfg.alpha, self.cfg.beta, self.cfg.kappa)
             ukf = UnscentedKalmanFilter(
                 N_PARAMS, N_OBS, self.dt, self._hx_one, _random_walk, points
             )

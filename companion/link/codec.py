@@ -1,4 +1,4 @@
-"""The companion's only pymavlink import: MAVLink 2, common dialect, chosen explicitly."""
+"""The companion's MAVLink 2 codec: pymavlink's common dialect, chosen explicitly."""
 
 from __future__ import annotations
 
@@ -17,6 +17,7 @@ from pymavlink.dialects.v20.common import MAVLink_message as Message
 from pymavlink.dialects.v20.common import MAVLinkSigning
 
 from companion.errors import ConfigError
+from companion.link import fastpath
 
 SYSTEM = 1
 COMPONENT = mavlink.MAV_COMP_ID_ONBOARD_COMPUTER  # 191
@@ -40,8 +41,13 @@ def parse_datagram(codec: Codec, data: bytes) -> tuple[list[Message], int]:
     """Decode every frame of one UDP datagram; returns (messages, bytes of a truncated tail).
 
     A partial frame at the end of a datagram is dropped rather than glued to the next.
+    The frames every period carries take :mod:`companion.link.fastpath`; pymavlink
+    parses the rest from the first byte the fast path leaves.
     """
-    messages = codec.parse_buffer(data) or []
+    messages, start = fastpath.parse_frames(codec, data)
+    if start == len(data):
+        return messages, 0
+    messages += codec.parse_buffer(data[start:] if start else data) or []
     leftover = codec.buf_len()
     if leftover:
         codec.buf = bytearray()

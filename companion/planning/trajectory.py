@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -17,6 +18,7 @@ class Trajectory:
     duration_s: float
     coeffs: np.ndarray
     _derivs: np.ndarray = field(init=False, repr=False, compare=False)
+    _ends: tuple[np.ndarray, np.ndarray] = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         n = self.coeffs.shape[0]
@@ -25,6 +27,8 @@ class Trajectory:
             scale = self.duration_s**k if self.duration_s > 0 else 1.0
             d[k, : n - k] = self.coeffs[k:] * (derivative_factors(n, k) / scale)[:, None]
         object.__setattr__(self, "_derivs", d)
+        # Before and after the move the reference stands still: its ends, evaluated once.
+        object.__setattr__(self, "_ends", (self._horner(0.0), self._horner(1.0)))
 
     @property
     def t_end_s(self) -> float:
@@ -37,6 +41,11 @@ class Trajectory:
             out[0] = self.coeffs[0]
             return out
         tau = min(max((t_s - self.t0_s) / self.duration_s, 0.0), 1.0)
+        if tau == 1.0 or (tau == 0.0 and math.copysign(1.0, tau) > 0.0):  # not -0.0
+            return self._ends[int(tau)].copy()
+        return self._horner(tau)
+
+    def _horner(self, tau: float) -> np.ndarray:
         acc = self._derivs[:, -1].copy()
         for j in range(self._derivs.shape[1] - 2, -1, -1):
             acc = acc * tau + self._derivs[:, j]

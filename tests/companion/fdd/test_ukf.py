@@ -7,7 +7,7 @@ from hypothesis import strategies as st
 
 from companion.fdd.diagnosis import Diagnoser, DiagnosisConfig, Phase
 from companion.fdd.model import MotorLag, predict_outputs, predict_outputs_one
-from companion.fdd.ukf import FaultEstimator, UkfConfig
+from companion.fdd.ukf import FaultEstimator, MerweWeights, UkfConfig
 from companion.model import ModelParams
 
 P = ModelParams()
@@ -79,6 +79,18 @@ def test_vectorised_ukf_is_identical_to_plain_filterpy() -> None:
     np.testing.assert_allclose(np.array(first), np.array(second), rtol=0, atol=1e-9)
     np.testing.assert_allclose(fast.ukf.P, plain.ukf.P, rtol=0, atol=1e-12)
     assert first[-1][1] == pytest.approx(0.3, abs=0.02)
+
+
+@pytest.mark.parametrize(
+    ("alpha", "beta", "kappa"),
+    [(0.5, 2.0, 0.0), (1e-3, 2.0, 0.0), (0.3, 1.5, -1.0), (1.0, 0.0, 3.0)],
+)
+def test_sigma_point_weights_are_filterpys(alpha: float, beta: float, kappa: float) -> None:
+    from filterpy.kalman import MerweScaledSigmaPoints
+
+    theirs = MerweScaledSigmaPoints(4, alpha, beta, kappa)
+    Wm, Wc = MerweWeights(4, alpha, beta, kappa).weights()
+    assert np.array_equal(Wm, theirs.Wm) and np.array_equal(Wc, theirs.Wc)
 
 
 def test_covariance_stays_symmetric_positive_definite() -> None:

@@ -1,0 +1,99 @@
+"""A fast decoder for the frames every period carries, held to pymavlink's own.
+
+pymavlink has no C parser: ``parse_buffer`` walks a datagram through Python-level buffer
+bookkeeping, ~10 us a frame (this takes half of that). An unsigned MAVLink 2 frame of one of :data:`FAST_MESSAGES` whose CRC checks is decoded here with
+the message class's own ``unpacker``, ``orders`` and ``crc_extra`` into the message object
+pymavlink's ``decode`` makes (same fields, ``_msgbuf``, ``_payload``, ``_crc``, header);
+everything else (a signing codec, a signed frame, another message, a bad CRC, junk, a
+truncated tail) is left to pymavlink from that byte on. (Packing is left to pymavlink:
+a Python copy of its ``_pack`` measured no faster.)
+tests/companion/link/test_fastpath.py holds it to pymavlink over random datagrams.
+"""
+
+from __future__ import annotations
+
+import struct
+from typing import Any
+
+from pymavlink.dialects.v20 import common as mavlink
+
+HEADER_LEN = 10  # MAVLink 2
+FRAME_OVERHEAD = HEADER_LEN + 2  # header and CRC, unsigned
+_CRC = struct.Struct("<H")
+_HEADER = struct.Struct("<BBBBBBBHB")  # magic, len, incompat, compat, seq, sys, comp, id
+
+# What the plant link carries every period (and the heartbeat every second).
+FAST_MESSAGES = (
+    mavlink.MAVLink_attitude_message,
+    mavlink.MAVLink_local_position_ned_message,
+    mavlink.MAVLink_hil_state_quaternion_message,
+    mavlink.MAVLink_named_value_float_message,
+    mavlink.MAVLink_servo_output_raw_message,
+    mavlink.MAVLink_heartbeat_message,
+)
+
+
+class _Layout:
+    """How ``decode`` turns one message type's payload into constructor arguments."""
+
+    def __init__(self, msgtype: Any) -> None:
+        self.msgtype = msgtype
+        self.msgid = msgtype.id
+        self.crc_extra = bytes([msgtype.crc_extra])
+        self.size = msgtype.unpacker.size
+        self.unpack = msgtype.unpacker.unpack
+        lengths, orders = msgtype.lengths, msgtype.orders
+        self.plain = sum(lengths) == len(lengths)  # no arrays: a reordering only
+        self.orders = orders
+        self.slices = [(sum(lengths[:o]), lengths[o]) for o in orders]
+        self.strings = any(c in msgtype.unpacker.format for c in "cs")
+
+    def arguments(self, t: tuple[Any, ...]) -> list[Any]:
+        """``decode``'s handling of sorted fields, arrays and strings."""
+        if self.plain:
+            out = [t[i] for i in self.orders]
+        else:
+            out = [
+                t[tip] if n == 1 or isinstance(t[tip], bytes) else list(t[tip : tip + n])
+                for tip, n in self.slices
+            ]
+        if self.strings:
+            out = [e.rstrip(b"\x00") if isinstance(e, bytes) else e for e in out]
+        return out
+
+
+_LAYOUTS = {t.id: _Layout(t) for t in FAST_MESSAGES}
+
+
+def parse_frames(codec: Any, data: bytes) -> tuple[list[Any], int]:
+    """The leading run of fast frames of ``data`` decoded, and where pymavlink takes over
+    (``len(data)``: nowhere). Never on a codec that checks signatures."""
+    out: list[Any] = []
+    if codec.signing.secret_key is not None:
+        return out, 0
+    i, n = 0, len(data)
+    while n - i >= FRAME_OVERHEAD and data[i] == mavlink.PROTOCOL_MARKER_V2:
+        mlen = data[i + 1]
+        end = i + FRAME_OVERHEAD + mlen
+        layout = _LAYOUTS.get(data[i + 7] | data[i + 8] << 8 | data[i + 9] << 16)
+        if data[i + 2] != 0 or end > n or layout is None:
+            break
+        frame = bytearray(data[i:end])
+        crc = _CRC.unpack_from(frame, end - i - 2)[0]
+        if mavlink.x25crc(frame[1:-2] + layout.crc_extra).crc != crc:
+            break  # pymavlink reports it (BAD_DATA with its reason)
+        payload = frame[HEADER_LEN:-2]
+        if len(payload) < layout.size:
+            payload.extend(bytes(layout.size - len(payload)))
+        m = layout.msgtype(*layout.arguments(layout.unpack(payload[: layout.size])))
+        _, _, incompat, compat, seq, system, component, _, _ = _HEADER.unpack_from(frame)
+        m._signed = False
+        m._msgbuf = frame
+        m._payload = frame[6:-2]
+        m._crc = crc
+        m._header = mavlink.MAVLink_header(
+            layout.msgid, incompat, compat, mlen, seq, system, component
+        )
+        out.append(m)
+        i = end
+    return out, i
