@@ -13,6 +13,7 @@ import json
 import math
 import queue
 import re
+import threading
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 from typing import Any
@@ -21,7 +22,7 @@ from companion import scenario as scenario_mod
 from companion.cli.progress import FlightBars
 from companion.errors import ConfigError
 from companion.flights.process import fly_mode, loop_cpus
-from companion.log.report import report
+from companion.log.report import import_pyplot, report
 
 DEMO_SCENARIOS = ("paper-fig8", "saturating", "paper-lab")
 
@@ -112,6 +113,8 @@ def fly(
     except OSError as exc:
         raise ConfigError(f"--out {out}: cannot create ({exc.strerror})") from None
     results: dict[str, Any] = {}
+    # The figures need pyplot once a flight is down: import it while the first one flies.
+    threading.Thread(target=import_pyplot, name="import-pyplot", daemon=True).start()
     side_by_side = len(cpus) > 1 and len(modes) > 1 and not realtime
     duration_s = scenario_mod.load(scenario).duration_s
 

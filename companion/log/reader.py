@@ -67,13 +67,16 @@ def _open_log(path: str | Path) -> Any:
     return f
 
 
-def messages(path: str | Path, topics: tuple[str, ...] | None = None) -> Iterator[LogMessage]:
-    """Messages of an indexed log in log-time order (``recover`` a truncated one first)."""
+def messages(
+    path: str | Path, topics: tuple[str, ...] | None = None, log_time_order: bool = True
+) -> Iterator[LogMessage]:
+    """Messages of an indexed log in log-time order (``recover`` a truncated one first);
+    ``log_time_order=False``: in the order written (each topic's own order, faster)."""
     with _open_log(path) as f:
         try:
             reader = make_reader(f)
             for _, channel, msg in reader.iter_messages(
-                topics=list(topics) if topics else None, log_time_order=True
+                topics=list(topics) if topics else None, log_time_order=log_time_order
             ):
                 yield LogMessage(
                     channel.topic,

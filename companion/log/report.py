@@ -41,6 +41,7 @@ def _series(log: Path) -> dict[str, Any]:
             "/truth/fault",
             "/companion/decision",
         ),
+        log_time_order=False,  # each series in its own order; none is merged with another
     ):
         d = m.json()
         if m.topic == "/vehicle/state":
@@ -65,13 +66,20 @@ def _series(log: Path) -> dict[str, Any]:
     }
 
 
-def report(log: str | Path, out_dir: str | Path) -> dict[str, Any]:
-    """Draw the figure and write the summary; returns what was written and, per panel,
-    each drawn line's label, number of points and range (what the figure shows)."""
+def import_pyplot() -> Any:
+    """pyplot on the Agg backend (0.4 s to import: ``run`` starts it beside the flight)."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+
+    return plt
+
+
+def report(log: str | Path, out_dir: str | Path) -> dict[str, Any]:
+    """Draw the figure and write the summary; returns what was written and, per panel,
+    each drawn line's label, number of points and range (what the figure shows)."""
+    plt = import_pyplot()
 
     log, out = Path(log), Path(out_dir)
     meta = metadata(log)  # the whole log is read before anything is written
