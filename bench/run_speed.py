@@ -3,13 +3,14 @@
 The paper-lab scenario in ftc+replan with recording (what ``run`` always does), flown
 for 40 s and for 2 s of simulation; the speed is the extra simulated time over the
 extra wall time (so start-up, the controller design and the PNG cancel), the fixed cost
-what the 2 s flight costs beyond its simulated part. Pinned (the default of ``run``)
-and ``--no-pin`` side by side, alternating, medians over the repetitions.
+what the 2 s flight costs beyond its simulated part, as ``run`` flies one mode (not
+pinned), alternating, medians over the repetitions.
 
     OPENBLAS_NUM_THREADS=1 python bench/run_speed.py [--reps 5] [--baseline CHECKOUT]
 
 ``--baseline`` flies another checkout of the project (``git worktree add /tmp/base REV``)
-beside this one, pinned, in the same run: before and after, side by side.
+beside this one in the same run: before and after, side by side (a checkout from before
+issue 13's session 8 pins the lone flight, as ``run`` then did).
 """
 
 from __future__ import annotations
@@ -40,17 +41,19 @@ def scenario_for(duration_s: float, folder: Path) -> Path:
     return path
 
 
-def timed_run(scenario: Path, out: Path, pinned: bool, checkout: Path | None = None) -> float:
+def timed_run(
+    scenario: Path, out: Path, no_pin: bool = False, checkout: Path | None = None
+) -> float:
     cmd = [sys.executable, "-m", "companion.cli.main", "run", "--scenario", str(scenario)]
     cmd += ["--out", str(out), "--mode", "ftc+replan", "--quiet"]
-    cmd += [] if pinned else ["--no-pin"]
+    cmd += ["--no-pin"] if no_pin else []
     env = dict(os.environ, PYTHONPATH=str(checkout)) if checkout else None
     t0 = time.perf_counter()
     subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL, env=env, cwd=checkout)
     return time.perf_counter() - t0
 
 
-SETUPS = {"pinned (default)": (True, None), "--no-pin        ": (False, None)}
+SETUPS = {"qball-ftc run    ": (False, None)}  # one mode: never pinned (cli/run.py)
 
 
 def main() -> int:
@@ -60,16 +63,16 @@ def main() -> int:
     args = p.parse_args()
     setups = dict(SETUPS)
     if args.baseline:
-        setups["baseline, pinned"] = (True, args.baseline.resolve())
+        setups["baseline        "] = (False, args.baseline.resolve())
     with tempfile.TemporaryDirectory() as tmp:
         folder = Path(tmp)
         files = {d: scenario_for(d, folder) for d in (LONG_S, SHORT_S)}
         times: dict[tuple[str, float], list[float]] = {}
         for rep in range(args.reps):
-            for label, (pinned, checkout) in setups.items():
+            for label, (no_pin, checkout) in setups.items():
                 for d, f in files.items():
                     out = folder / f"out-{rep}-{len(times)}-{d:g}"
-                    times.setdefault((label, d), []).append(timed_run(f, out, pinned, checkout))
+                    times.setdefault((label, d), []).append(timed_run(f, out, no_pin, checkout))
     print(f"qball-ftc run --scenario paper-lab --mode ftc+replan, {args.reps} reps each")
     for label in setups:
         t_long = statistics.median(times[(label, LONG_S)])

@@ -57,7 +57,7 @@ def wire(reps: int) -> list[Figure]:
     periods = statistics.median(speed) / wire_limit.PERIOD_S
     return [
         _fig("bare pymavlink ping-pong, one CPU", statistics.median(bare), "exchanges/s", "",
-             f"[{min(bare):.0f}, {max(bare):.0f}]", "the wire limit, as run pins"),
+             f"[{min(bare):.0f}, {max(bare):.0f}]", "the wire limit, pinned"),
         _fig("bare pymavlink ping-pong, free", statistics.median(free), "exchanges/s", "",
              f"[{min(free):.0f}, {max(free):.0f}]", "the wire limit, unpinned"),
         _fig("end to end, qball-ftc run, ftc+replan, recording", statistics.median(speed),

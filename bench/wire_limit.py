@@ -92,7 +92,7 @@ def measure(reps: int, exchanges: int = 10_000) -> dict[str, list[float]]:
         for rep in range(reps):
             out["bare_one_cpu"].append(ping_pong(exchanges, True))
             out["bare_free"].append(ping_pong(exchanges, False))
-            t = {d: timed_run(f, folder / f"o{rep}-{d:g}", True) for d, f in files.items()}
+            t = {d: timed_run(f, folder / f"o{rep}-{d:g}") for d, f in files.items()}
             speed = (LONG_S - SHORT_S) / (t[LONG_S] - t[SHORT_S])
             out["speed"].append(speed)
             out["fixed_s"].append(t[SHORT_S] - SHORT_S / speed)

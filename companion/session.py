@@ -88,6 +88,7 @@ class Session:
         # state in hand -> command sent, per period: a histogram, so that memory stays flat
         self._latency_us = np.zeros(LATENCY_BINS_US, dtype=np.int64)
         self.plant_restarts = 0
+        self._heartbeat_due = False  # this period's plant heartbeat went out (the GCS's too)
 
     # ---- the loop ----------------------------------------------------------------------
 
@@ -101,16 +102,6 @@ class Session:
             self._t_ms = t_ms
             t_in = time.perf_counter_ns()
             out = self.core.step(t_s, x)
-            if self.recorder is not None:
-                record_step(self.recorder, self.log_ns(), t_ms * 1_000_000, out, x)
-            self.metrics.add(out, x, self.core.mission.goal_xyz)
-            for e in out.events:
-                self._event(e.text)
-            if self.gcs is not None:
-                self.gcs.update(t_ms, self.core, x, out)
-                self.gcs.events(out.events)
-            if self.on_step is not None:
-                self.on_step(out, x)
             command = self.codec.servo_output_raw_encode(
                 u32(t_ms * 1000),
                 0,
@@ -120,16 +111,16 @@ class Session:
                 0,
                 0,
             )
+            mark = self.recorder.mark() if self.recorder is not None else 0
             # Heartbeat first: the plant's answer to it then always comes before this
             # period's state, so a lockstep log has the same order in every run. Packed in
             # the order sent: signed frames must carry increasing time stamps.
-            self._housekeeping(step, t_s)
+            self._plant_heartbeat(step)
             self._send_plant(command.pack(self.codec))
+            self._latency_us[min((time.perf_counter_ns() - t_in) // 1000, LATENCY_BINS_US - 1)] += 1
             if isinstance(self.core.searches, SearchesAfterSend):  # asked for this period
                 self.core.searches.start()
-            if self.recorder is not None:
-                self.recorder.end_step()
-            self._latency_us[min((time.perf_counter_ns() - t_in) // 1000, LATENCY_BINS_US - 1)] += 1
+            self._after_send(step, out, x, mark)
             step += 1
             t_before = t_ms
             t_ms, x = self._await_state(t_ms + self._step_ms if self.lockstep else None, command)
@@ -185,7 +176,26 @@ class Session:
             ],
         }
 
-    def _housekeeping(self, step: int, t_s: float) -> None:
+    def _after_send(self, step: int, out: StepOutput, x: np.ndarray, mark: int) -> None:
+        """The rest of a period, done while the plant steps: the record (in the log before
+        the period's command, where it was decided), the score, the ground station."""
+        t_ms = self._t_ms
+        if self.recorder is not None:
+            with self.recorder.insert_at(mark):
+                record_step(self.recorder, self.log_ns(), t_ms * 1_000_000, out, x)
+        self.metrics.add(out, x, self.core.mission.goal_xyz)
+        for e in out.events:
+            self._event(e.text)
+        if self.gcs is not None:
+            self.gcs.update(t_ms, self.core, x, out)
+            self.gcs.events(out.events)
+        if self.on_step is not None:
+            self.on_step(out, x)
+        self._ground_station(step, t_ms / 1000.0)
+        if self.recorder is not None:
+            self.recorder.end_step()
+
+    def _plant_heartbeat(self, step: int) -> None:
         now = time.monotonic()
         # Lockstep: a heartbeat every simulated second, so a run's frames do not depend on
         # its speed; real time: every wall second.
@@ -194,11 +204,15 @@ class Session:
             if (self.lockstep)
             else now - self._last_heartbeat >= HEARTBEAT_S
         )
+        self._heartbeat_due = due
         if due:
             self._last_heartbeat = now
             self._send_plant(self._heartbeat())
-            if self.gcs is not None:
-                self.gcs.heartbeat()
+
+    def _ground_station(self, step: int, t_s: float) -> None:
+        """The ground-station port's heartbeat (with the plant's) and its requests."""
+        if self.gcs is not None and self._heartbeat_due:
+            self.gcs.heartbeat()
         if self.gcs is not None and step % GCS_POLL_STEPS == 0:
             for pending in self.gcs.poll():
                 if isinstance(pending, Refusal):

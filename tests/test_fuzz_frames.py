@@ -44,6 +44,7 @@ The rules, as the code has them:
 
 from __future__ import annotations
 
+import contextlib
 import functools
 import math
 import random
@@ -581,6 +582,12 @@ class MemoryRecorder:
 
     def step(self, log_ns: int, publish_ns: int, values: list[float]) -> None:
         pass
+
+    def mark(self) -> int:
+        return 0
+
+    def insert_at(self, mark: int) -> contextlib.AbstractContextManager[None]:
+        return contextlib.nullcontext()
 
     def end_step(self, force: bool = False) -> None:
         pass

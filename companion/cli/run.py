@@ -57,7 +57,8 @@ def add_parsers(sub: Any) -> None:
         "--no-pin",
         action="store_true",
         help="leave the processes to the scheduler and fly the modes in turn (lockstep "
-        "otherwise flies one mode per CPU, its plant and companion pinned to that CPU)",
+        "otherwise flies several modes one per CPU, each plant and companion pinned to its "
+        "CPU; one mode alone is never pinned)",
     )
     run.set_defaults(run=_run)
     demo = sub.add_parser(
@@ -104,9 +105,9 @@ def fly(
     signing_key: str | None = None,
     cpus: tuple[int, ...] = (),
 ) -> int:
-    """Fly every mode; in lockstep with ``cpus``, one mode per CPU at a time, its plant and
-    companion pinned to that CPU (lockstep flights are independent: the same frames
-    whether they fly side by side or in turn)."""
+    """Fly every mode; in lockstep with ``cpus`` and several modes, one mode per CPU at a
+    time, its plant and companion pinned to that CPU (lockstep flights are independent:
+    the same frames whether they fly side by side or in turn); one mode alone unpinned."""
     created = not out.exists()
     try:
         out.mkdir(parents=True, exist_ok=True)
@@ -118,10 +119,12 @@ def fly(
     side_by_side = len(cpus) > 1 and len(modes) > 1 and not realtime
     duration_s = scenario_mod.load(scenario).duration_s
 
-    # A slot is a CPU (None: unpinned) and a bar's line; a flight takes a free one.
+    # A slot is a CPU (None: unpinned) and a bar's line; a flight takes a free one. A
+    # flight alone is not pinned: the companion does the period's bookkeeping while the
+    # plant steps, so it gains from the second CPU (docs/BENCHMARKS.md, issue 13).
     slots: queue.Queue[tuple[int | None, int]] = queue.Queue()
     for k in range(len(cpus) if side_by_side else 1):
-        slots.put((cpus[k] if cpus else None, k))
+        slots.put((cpus[k] if side_by_side else None, k))
     bars = FlightBars()
 
     def one(mode: str) -> dict[str, Any]:

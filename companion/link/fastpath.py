@@ -1,12 +1,13 @@
 """A fast decoder for the frames every period carries, held to pymavlink's own.
 
 pymavlink has no C parser: ``parse_buffer`` walks a datagram through Python-level buffer
-bookkeeping, ~10 us a frame (this takes half of that). An unsigned MAVLink 2 frame of one of :data:`FAST_MESSAGES` whose CRC checks is decoded here with
-the message class's own ``unpacker``, ``orders`` and ``crc_extra`` into the message object
-pymavlink's ``decode`` makes (same fields, ``_msgbuf``, ``_payload``, ``_crc``, header);
-everything else (a signing codec, a signed frame, another message, a bad CRC, junk, a
-truncated tail) is left to pymavlink from that byte on. (Packing is left to pymavlink:
-a Python copy of its ``_pack`` measured no faster.)
+bookkeeping, ~10 us a frame (this takes half of that). An unsigned MAVLink 2 frame of one
+of :data:`FAST_MESSAGES` whose CRC checks is decoded here with the message class's own
+``unpacker``, ``orders`` and ``crc_extra`` into the message object pymavlink's ``decode``
+makes (same fields, ``_msgbuf``, ``_payload``, ``_crc``, header); everything else (a
+signing codec, a signed frame, another message, a bad CRC, junk, a truncated tail) is
+left to pymavlink from that byte on. (Packing is left to pymavlink: a Python copy of its
+``_pack`` measured no faster.)
 tests/companion/link/test_fastpath.py holds it to pymavlink over random datagrams.
 """
 

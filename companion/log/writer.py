@@ -73,6 +73,20 @@ class Recorder:
         """One period's numbers; the writer process builds the decoded views from them."""
         self._batch.append(("step", log_ns, publish_ns, values))
 
+    def mark(self) -> int:
+        """Where the next record would go in this period's batch."""
+        return len(self._batch)
+
+    @contextlib.contextmanager
+    def insert_at(self, mark: int) -> Iterator[None]:
+        """Records made inside go in the batch at ``mark``, ahead of later ones (a period's
+        numbers, recorded after its command was sent, go before the command in the log)."""
+        start = len(self._batch)
+        yield
+        made = self._batch[start:]
+        del self._batch[start:]
+        self._batch[mark:mark] = made
+
     def end_step(self, force: bool = False) -> None:
         """End a period; every :data:`BATCH_PERIODS` periods send the batch, never blocking
         (a full pipe drops it). Fewer, larger writes wake the writer process less often."""
