@@ -15,6 +15,7 @@ import queue
 import re
 import threading
 from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -76,14 +77,8 @@ def add_parsers(sub: Any) -> None:
 
 def _demo(args: argparse.Namespace) -> int:
     modes = [m.value for m in scenario_mod.Mode]
-    rc = 0
-    for name in DEMO_SCENARIOS:
-        print(f"### {name}", flush=True)
-        rc |= fly(
-            scenario_mod.find(name), Path(args.out) / name, modes, False, args.quiet, None,
-            loop_cpus(),
-        )  # fmt: skip
-    return rc
+    jobs = [Job(scenario_mod.find(name), Path(args.out) / name, modes) for name in DEMO_SCENARIOS]
+    return fly_all(jobs, False, args.quiet, None, loop_cpus(), titles=DEMO_SCENARIOS)
 
 
 def _run(args: argparse.Namespace) -> int:
@@ -93,31 +88,43 @@ def _run(args: argparse.Namespace) -> int:
     if args.signing_key and not Path(args.signing_key).is_file():
         raise ConfigError(f"--signing-key {args.signing_key}: no such file")
     cpus = () if args.realtime or args.no_pin else loop_cpus()
-    return fly(scenario, Path(args.out), modes, args.realtime, args.quiet, args.signing_key, cpus)
+    job = Job(scenario, Path(args.out), modes)
+    return fly_all([job], args.realtime, args.quiet, args.signing_key, cpus)
 
 
-def fly(
-    scenario: Path,
-    out: Path,
-    modes: list[str],
+@dataclass(frozen=True)
+class Job:
+    """One scenario's modes, written to ``out`` (its logs, figures and ``summary.json``)."""
+
+    scenario: Path
+    out: Path
+    modes: list[str]
+
+
+def fly_all(
+    jobs: list[Job],
     realtime: bool,
     quiet: bool,
     signing_key: str | None = None,
     cpus: tuple[int, ...] = (),
+    titles: tuple[str, ...] | None = None,
 ) -> int:
-    """Fly every mode; in lockstep with ``cpus`` and several modes, one mode per CPU at a
-    time, its plant and companion pinned to that CPU (lockstep flights are independent:
-    the same frames whether they fly side by side or in turn); one mode alone unpinned."""
-    created = not out.exists()
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise ConfigError(f"--out {out}: cannot create ({exc.strerror})") from None
-    results: dict[str, Any] = {}
+    """Fly every job's modes and print each job's table (under its title, if given) once
+    its modes are down, in the jobs' order. In lockstep with ``cpus`` and several flights,
+    one flight per CPU at a time, its plant and companion pinned to that CPU, the jobs'
+    flights in one queue (lockstep flights are independent: the same frames whether they
+    fly side by side or in turn); a single flight unpinned."""
+    created = {job.out: not job.out.exists() for job in jobs}
+    for job in jobs:
+        try:
+            job.out.mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            raise ConfigError(f"--out {job.out}: cannot create ({exc.strerror})") from None
     # The figures need pyplot once a flight is down: import it while the first one flies.
     threading.Thread(target=import_pyplot, name="import-pyplot", daemon=True).start()
-    side_by_side = len(cpus) > 1 and len(modes) > 1 and not realtime
-    duration_s = scenario_mod.load(scenario).duration_s
+    flights = [(job, mode) for job in jobs for mode in job.modes]
+    side_by_side = len(cpus) > 1 and len(flights) > 1 and not realtime
+    durations = {job.scenario: scenario_mod.load(job.scenario).duration_s for job in jobs}
 
     # A slot is a CPU (None: unpinned) and a bar's line; a flight takes a free one. A
     # flight alone is not pinned: the companion does the period's bookkeeping while the
@@ -127,35 +134,44 @@ def fly(
         slots.put((cpus[k] if side_by_side else None, k))
     bars = FlightBars()
 
-    def one(mode: str) -> dict[str, Any]:
+    def one(job: Job, mode: str) -> dict[str, Any]:
         cpu, position = slots.get()
         try:
             with contextlib.ExitStack() as stack:
                 on_line = None
                 if not quiet:
-                    on_line = stack.enter_context(bars.bar(mode, duration_s, position))
+                    label = mode if len(jobs) == 1 else f"{job.out.name}/{mode}"
+                    bar = bars.bar(label, durations[job.scenario], position)
+                    on_line = stack.enter_context(bar)
                 return fly_mode(
-                    scenario, out, mode, realtime=realtime, signing_key=signing_key, cpu=cpu,
-                    on_line=on_line,
+                    job.scenario, job.out, mode, realtime=realtime, signing_key=signing_key,
+                    cpu=cpu, on_line=on_line,
                 )  # fmt: skip
         finally:
             slots.put((cpu, position))
 
     pool = ThreadPoolExecutor(slots.qsize())
+    ok = True
     try:
-        flights = [pool.submit(one, mode) for mode in modes]
-        for mode, flight in zip(modes, flights, strict=True):
-            results[mode] = flight.result()
-            if results[mode].get("ok"):
-                report(out / f"{mode}.mcap", out)  # pyplot: in this thread only
-            (out / "summary.json").write_text(json.dumps(results, indent=2) + "\n")
+        futures = iter([pool.submit(one, job, mode) for job, mode in flights])
+        for k, job in enumerate(jobs):
+            results: dict[str, Any] = {}
+            for mode in job.modes:
+                results[mode] = next(futures).result()
+                if results[mode].get("ok"):
+                    report(job.out / f"{mode}.mcap", job.out)  # pyplot: in this thread only
+                (job.out / "summary.json").write_text(json.dumps(results, indent=2) + "\n")
+            if titles is not None:
+                print(f"### {titles[k]}", flush=True)
+            print(table(results))
+            print(f"summary: {job.out / 'summary.json'}", flush=True)
+            ok = ok and all(r.get("ok") for r in results.values())
     finally:
-        pool.shutdown(wait=True, cancel_futures=True)  # Ctrl-C: modes not started never fly
-        if created and not any(out.iterdir()):  # nothing flew: leave nothing behind
-            out.rmdir()
-    print(table(results))
-    print(f"summary: {out / 'summary.json'}")
-    return 0 if all(r.get("ok") for r in results.values()) else 1
+        pool.shutdown(wait=True, cancel_futures=True)  # Ctrl-C: flights not started never fly
+        for job in jobs:  # nothing flew: leave nothing behind
+            if created[job.out] and job.out.exists() and not any(job.out.iterdir()):
+                job.out.rmdir()
+    return 0 if ok else 1
 
 
 def _fmt(v: Any, spec: str) -> str:
