@@ -11,10 +11,11 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, BinaryIO
 
+from mcap.data_stream import ReadDataStream
 from mcap.exceptions import McapError
 from mcap.reader import make_reader
-from mcap.records import Channel, Message, Metadata, Schema
-from mcap.stream_reader import StreamReader
+from mcap.records import Channel, Chunk, Message, Metadata, Schema
+from mcap.stream_reader import StreamReader, breakup_chunk
 from mcap.writer import CompressionType, Writer
 
 from companion.errors import ConfigError
@@ -67,16 +68,16 @@ def _open_log(path: str | Path) -> Any:
     return f
 
 
-def messages(
-    path: str | Path, topics: tuple[str, ...] | None = None, log_time_order: bool = True
-) -> Iterator[LogMessage]:
-    """Messages of an indexed log in log-time order (``recover`` a truncated one first);
-    ``log_time_order=False``: in the order written (each topic's own order, faster)."""
+def messages(path: str | Path, topics: tuple[str, ...] | None = None) -> Iterator[LogMessage]:
+    """Messages of an indexed log in log-time order (``recover`` a truncated one first).
+
+    Chunk by chunk: mcap 1.6's file-order reading (``log_time_order=False``) reads every
+    chunk before it yields a message, 160 MB for a 200 s flight against 35 MB."""
     with _open_log(path) as f:
         try:
             reader = make_reader(f)
             for _, channel, msg in reader.iter_messages(
-                topics=list(topics) if topics else None, log_time_order=log_time_order
+                topics=list(topics) if topics else None, log_time_order=True
             ):
                 yield LogMessage(
                     channel.topic,
@@ -89,6 +90,52 @@ def messages(
             raise ConfigError(
                 f"{path}: not a readable MCAP log ({exc}); try qball-ftc recover"
             ) from None
+
+
+def messages_as_written(path: str | Path, topics: tuple[str, ...]) -> Iterator[LogMessage]:
+    """Messages of ``topics`` in the order written (each topic's own order), chunk by
+    chunk: no merge by log time (the report's series need none; 0.1 s of a 30 s flight's
+    0.57 s), and memory bounded where mcap 1.6's own file-order reading reads every
+    chunk before it yields a message (160 MB for a 200 s flight against 35 MB)."""
+    with _open_log(path) as f:
+        try:
+            summary = make_reader(f).get_summary()
+            if summary is None or not summary.chunk_indexes:
+                yield from messages(path, topics)
+                return
+            wanted = {i: c for i, c in summary.channels.items() if c.topic in topics}
+            for index in sorted(summary.chunk_indexes, key=lambda c: c.chunk_start_offset):
+                f.seek(index.chunk_start_offset + 1 + 8)  # past the opcode and the length
+                for record in breakup_chunk(Chunk.read(ReadDataStream(f))):
+                    if isinstance(record, Message) and record.channel_id in wanted:
+                        channel = wanted[record.channel_id]
+                        yield LogMessage(
+                            channel.topic,
+                            channel.metadata.get("direction", ""),
+                            record.log_time,
+                            record.publish_time,
+                            record.data,
+                        )
+        except (McapError, struct.error, ValueError, EOFError) as exc:
+            raise ConfigError(
+                f"{path}: not a readable MCAP log ({exc}); try qball-ftc recover"
+            ) from None
+
+
+def message_counts(path: str | Path) -> dict[str, int]:
+    """Messages per topic, from the log's summary (nothing read but the index)."""
+    with _open_log(path) as f:
+        try:
+            summary = make_reader(f).get_summary()
+        except (McapError, struct.error, ValueError, EOFError) as exc:
+            raise ConfigError(f"{path}: not a readable MCAP log ({exc})") from None
+    if summary is None or summary.statistics is None:
+        return {}
+    counts = summary.statistics.channel_message_counts
+    out: dict[str, int] = {}
+    for channel_id, channel in summary.channels.items():
+        out[channel.topic] = out.get(channel.topic, 0) + counts.get(channel_id, 0)
+    return out
 
 
 def metadata(path: str | Path) -> dict[str, dict[str, str]]:

@@ -11,7 +11,8 @@ import numpy as np
 
 from companion import scenario as scenario_mod
 from companion.errors import ConfigError
-from companion.log.reader import messages, metadata
+from companion.log.reader import message_counts, messages_as_written, metadata
+from companion.log.series import Series
 
 FIGURE_DPI = 90
 PANELS = ("Height", "Pitch", "Position north", "Motor PWM", "Loss of effectiveness")
@@ -24,45 +25,52 @@ MARKS = {
 }
 
 
+SERIES_TOPICS = (
+    "/vehicle/state",
+    "/companion/reference",
+    "/companion/control",
+    "/companion/fdd",
+    "/truth/fault",
+    "/companion/decision",
+)
+
+
 def _series(log: Path) -> dict[str, Any]:
-    state: list[list[float]] = []
-    ref: list[list[float]] = []
-    ctrl: list[list[float]] = []
-    fdd: list[list[float]] = []
-    truth: dict[int, list[tuple[float, float]]] = {}
+    """The figure's series, in bounded memory however long the flight
+    (:mod:`companion.log.series`)."""
+    counts = message_counts(log)
+    state = Series(6, counts.get("/vehicle/state", 0))
+    ref = Series(5, counts.get("/companion/reference", 0))
+    ctrl = Series(5, counts.get("/companion/control", 0))
+    fdd = Series(5, counts.get("/companion/fdd", 0))
+    truth: dict[int, Series] = {}
     decisions: list[dict[str, Any]] = []
-    for m in messages(
-        log,
-        (
-            "/vehicle/state",
-            "/companion/reference",
-            "/companion/control",
-            "/companion/fdd",
-            "/truth/fault",
-            "/companion/decision",
-        ),
-        log_time_order=False,  # each series in its own order; none is merged with another
-    ):
+    for m in messages_as_written(log, SERIES_TOPICS):
         d = m.json()
         if m.topic == "/vehicle/state":
-            state.append([d["t_s"], *d["pos_ned_m"], d["rpy_rad"][1], d["rpy_rad"][2]])
+            state.add([d["t_s"], *d["pos_ned_m"], d["rpy_rad"][1], d["rpy_rad"][2]])
         elif m.topic == "/companion/reference":
-            ref.append([d["t_s"], *d["pos_ned_m"], d["pitch_rad"]])
+            ref.add([d["t_s"], *d["pos_ned_m"], d["pitch_rad"]])
         elif m.topic == "/companion/control":
-            ctrl.append([d["t_s"], *d["pwm_cmd"]])
+            ctrl.add([d["t_s"], *d["pwm_cmd"]])
         elif m.topic == "/companion/fdd":
-            fdd.append([d["t_s"], *d["w_hat"]])
+            fdd.add([d["t_s"], *d["w_hat"]])
         elif m.topic == "/truth/fault":
-            truth.setdefault(d["motor"], []).append((d["t_s"], d["w"]))
+            motor = d["motor"]
+            if motor not in truth:
+                truth[motor] = Series(2, counts.get("/truth/fault", 0))
+            truth[motor].add((d["t_s"], d["w"]))
         else:
             decisions.append(d)
     return {
-        "state": np.array(state),
-        "ref": np.array(ref),
-        "ctrl": np.array(ctrl),
-        "fdd": np.array(fdd),
-        "truth": truth,
+        "state": state.array(),
+        "ref": ref.array(),
+        "ctrl": ctrl.array(),
+        "fdd": fdd.array(),
+        "truth": {motor: [tuple(row) for row in t.array().tolist()] for motor, t in truth.items()},
         "decisions": decisions,
+        "steps": state.rows,
+        "finite": state.finite,
     }
 
 
@@ -112,8 +120,8 @@ def report(log: str | Path, out_dir: str | Path) -> dict[str, Any]:
         "png": str(png),
         "summary": str(summary_path),
         "panels": drawn,
-        "steps": len(s["state"]),
-        "finite": bool(np.all(np.isfinite(s["state"]))),
+        "steps": s["steps"],
+        "finite": s["finite"],
     }
 
 

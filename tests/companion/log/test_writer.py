@@ -6,8 +6,10 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-from companion.log.reader import messages
+from companion.log.reader import messages_as_written
 from companion.log.writer import Recorder
+
+TOPICS = ("/mavlink/plant_to_companion", "/mavlink/companion_to_plant", "/companion/decision")
 
 
 def test_records_made_after_the_command_go_before_it(tmp_path: Path) -> None:
@@ -21,11 +23,7 @@ def test_records_made_after_the_command_go_before_it(tmp_path: Path) -> None:
             rec.json("decision", {"t_s": period, "text": f"decided {period}"}, t_ns, t_ns)
         rec.end_step()
     rec.close()
-    order = [
-        (m.topic, m.data)
-        for m in messages(tmp_path / "run.mcap", log_time_order=False)
-        if m.topic.startswith("/mavlink") or m.topic == "/companion/decision"
-    ]
+    order = [(m.topic, m.data) for m in messages_as_written(tmp_path / "run.mcap", TOPICS)]
     texts = [d if t.startswith("/mavlink") else json.loads(d)["text"].encode() for t, d in order]
     assert texts == [
         item

@@ -1,0 +1,63 @@
+"""The report's series: every row up to MAX_ROWS, bounded memory beyond with the peaks
+kept; the log read in the order written gives each topic's messages in their order."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+
+from companion.log.reader import message_counts, messages, messages_as_written
+from companion.log.series import MAX_ROWS, Series
+from companion.log.writer import Recorder
+
+
+def _rows(n: int, rng: np.random.Generator) -> list[list[float]]:
+    return [[0.005 * k, *rng.standard_normal(3).tolist()] for k in range(n)]
+
+
+def test_a_short_series_keeps_every_row() -> None:
+    rows = _rows(MAX_ROWS, np.random.default_rng(1))
+    s = Series(4, len(rows))
+    for r in rows:
+        s.add(r)
+    assert np.array_equal(s.array(), np.array(rows)) and s.rows == MAX_ROWS and s.finite
+
+
+def test_a_long_series_is_bounded_and_keeps_its_peaks() -> None:
+    rows = _rows(10 * MAX_ROWS + 7, np.random.default_rng(2))
+    rows[123_456][2] = 40.0  # a spike the figure must show
+    s = Series(4, len(rows))
+    for r in rows:
+        s.add(r)
+    kept = s.array()
+    assert len(kept) <= MAX_ROWS + 2 and s.rows == len(rows)
+    full = np.array(rows)
+    assert np.array_equal(kept[:, 1:].max(axis=0), full[:, 1:].max(axis=0))
+    assert np.array_equal(kept[:, 1:].min(axis=0), full[:, 1:].min(axis=0))
+    assert kept[0, 0] == 0.0 and kept[-1, 0] == full[-1, 0]
+    assert np.all(np.diff(kept[:, 0]) >= 0.0)  # still in time order
+
+
+def test_a_non_finite_row_is_reported_even_when_dropped() -> None:
+    s = Series(2, 3 * MAX_ROWS)
+    for k in range(3 * MAX_ROWS):
+        s.add((k * 0.005, math.nan if k == 5 else 0.0))
+    assert not s.finite
+
+
+def test_the_log_read_as_written_keeps_each_topics_order(tmp_path: Path) -> None:
+    rec = Recorder(tmp_path / "run.mcap", "", {})
+    for period in range(3000):  # several chunks
+        t_ns = period * 5_000_000
+        rec.raw("plant_rx", b"state %d" % period, t_ns, t_ns)
+        rec.json("decision", {"t_s": period * 0.005, "text": "x" * 40}, t_ns, t_ns)
+        rec.end_step()
+    rec.close()
+    topics = ("/mavlink/plant_to_companion", "/companion/decision")
+    ordered = list(messages(tmp_path / "run.mcap", topics))
+    written = list(messages_as_written(tmp_path / "run.mcap", topics))
+    for topic in topics:
+        assert [m for m in written if m.topic == topic] == [m for m in ordered if m.topic == topic]
+    assert message_counts(tmp_path / "run.mcap")["/companion/decision"] == 3000
