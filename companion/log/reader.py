@@ -167,7 +167,7 @@ def _rewrite(src: BinaryIO, fixed: str | Path) -> Recovery:
     schemas: dict[int, int] = {}
     channels: dict[int, int] = {}
     with atomic_output(fixed) as dst:
-        w = Writer(dst, compression=CompressionType.LZ4)
+        w = Writer(dst, compression=CompressionType.ZSTD)
         w.start(profile="", library="qball-ftc recover")
         try:
             for rec in StreamReader(src, skip_magic=False).records:
