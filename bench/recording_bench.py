@@ -1,8 +1,11 @@
 """Companion step latency with and without recording, side by side, over UDP in lockstep.
 
 The latency is the companion's own time per period, from the state in hand to the
-command sent (core step, recording hand-off, encoding, heartbeat and ground-station
-work), measured inside the process; the runs alternate so both see the same machine.
+command sent (the core step, encoding, the heartbeat when due; since issue 13's eighth
+session the recording hand-off and the ground-station work follow the send), measured
+inside the process; the runs alternate so both see the same machine.
+The processes are not pinned, as ``qball-ftc run`` flies one flight (pinned to one CPU,
+the plant's whole step would count: waking it preempts the companion inside ``sendto``).
 
 Run:  OPENBLAS_NUM_THREADS=1 python bench/recording_bench.py [--repeats N]
 """
@@ -32,7 +35,7 @@ def flights(repeats: int) -> dict[bool, list[dict[str, float]]]:
                 extra = ["--record", str(Path(tmp) / f"{k}.mcap")] if record else []
                 rows[record].append(
                     flight(
-                        SCENARIO, "ftc+replan", Path(tmp) / f"{2 * k + record}.json", True, *extra
+                        SCENARIO, "ftc+replan", Path(tmp) / f"{2 * k + record}.json", False, *extra
                     )
                 )
     return rows

@@ -53,17 +53,18 @@ def allocate(
     """Shift ``pwm_nom`` (effective PWM per motor) along the yaw direction so that every
     command ``pwm_nom_i / γ̂_i`` is in ``[0, top]``, by the least shift that does it, and
     within ``[shift_lo, shift_hi]`` (:func:`shift_window`)."""
-    g = np.asarray(gamma_hat, float)
     u = np.asarray(pwm_nom, float)
-    # u_i + c n_i in [0, γ̂_i top]: each motor bounds the shift c from below and above.
-    low = np.where(YAW_DIRECTION > 0, -u, u - g * top)
-    high = np.where(YAW_DIRECTION > 0, g * top - u, u)
-    c_lo, c_hi = float(low.max()), float(high.min())
+    u1, u2, u3, u4 = u.tolist()
+    g1, g2, g3, g4 = np.asarray(gamma_hat, float).tolist()
+    # u_i + c n_i in [0, γ̂_i top] with n = (1, 1, -1, -1): each motor bounds the shift c
+    # from below and above (plain floats: 4 values, numpy's per-call cost is the whole).
+    c_lo = max(-u1, -u2, u3 - g3 * top, u4 - g4 * top)
+    c_hi = min(g1 * top - u1, g2 * top - u2, u3, u4)
     if c_lo <= 0.0 <= c_hi:
         return Allocation(u, 0.0)
     c = min(max(0.0, c_lo), c_hi) if c_lo <= c_hi else 0.5 * (c_lo + c_hi)
     c = min(max(c, shift_lo), shift_hi)
-    return Allocation(u + c * YAW_DIRECTION, c)
+    return Allocation(np.array([u1 + c, u2 + c, u3 - c, u4 - c]), c)
 
 
 def shift_window(

@@ -62,7 +62,7 @@ class Diagnoser:
     def __init__(self, cfg: DiagnosisConfig) -> None:
         self.cfg = cfg
         self.phase = Phase.HEALTHY
-        self._above = np.zeros(4, dtype=int)
+        self._above = [0, 0, 0, 0]  # consecutive samples each motor's w moved past the threshold
         self._window: deque[np.ndarray] = deque(maxlen=cfg.settle_steps)
         self._t_detect_s: float | None = None
         self.motors: tuple[int, ...] = ()  # isolated at the latest detection
@@ -95,15 +95,18 @@ class Diagnoser:
         if self.phase is Phase.DETECTED:
             return self._identify(t_s)
         if not trusted:
-            self._above[:] = 0
+            self._above = [0, 0, 0, 0]
             return None
-        moved = np.abs(w_hat - self._baseline)
-        self._above = np.where(moved > self.cfg.threshold, self._above + 1, 0)
-        if self._above.max() < self.cfg.persistence_steps:
+        # Plain floats: 4 values a sample, numpy's per-call cost would be the whole of it.
+        moved = [abs(w - b) for w, b in zip(w_hat.tolist(), self._baseline.tolist(), strict=True)]
+        self._above = [
+            n + 1 if m > self.cfg.threshold else 0 for n, m in zip(self._above, moved, strict=True)
+        ]
+        if max(self._above) < self.cfg.persistence_steps:
             return None
         self.phase = Phase.DETECTED
         self._t_detect_s = t_s
-        order = np.argsort(-moved)
+        order = np.argsort(-np.array(moved))
         self.motors = tuple(int(i) + 1 for i in order if moved[i] > self.cfg.threshold)
         self._since_detect = 0
         return Phase.DETECTED
@@ -134,7 +137,7 @@ class Diagnoser:
             Diagnosis(self._t_detect_s, t_s, tuple(kept), tuple(float(means[m - 1]) for m in kept))
         )
         self.phase = Phase.DIAGNOSED
-        self._above[:] = 0
+        self._above = [0, 0, 0, 0]
         self._baseline = np.zeros(4)
         for motor in kept:
             self._baseline[motor - 1] = means[motor - 1]
