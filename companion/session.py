@@ -112,6 +112,7 @@ class Session:
                 0,
             )
             mark = self.recorder.mark() if self.recorder is not None else 0
+            log_ns = self.log_ns()  # the period's records are stamped before its command
             # Heartbeat first: the plant's answer to it then always comes before this
             # period's state, so a lockstep log has the same order in every run. Packed in
             # the order sent: signed frames must carry increasing time stamps.
@@ -120,7 +121,7 @@ class Session:
             self._latency_us[min((time.perf_counter_ns() - t_in) // 1000, LATENCY_BINS_US - 1)] += 1
             if isinstance(self.core.searches, SearchesAfterSend):  # asked for this period
                 self.core.searches.start()
-            self._after_send(step, out, x, mark)
+            self._after_send(step, out, x, mark, log_ns)
             step += 1
             t_before = t_ms
             t_ms, x = self._await_state(t_ms + self._step_ms if self.lockstep else None, command)
@@ -176,13 +177,16 @@ class Session:
             ],
         }
 
-    def _after_send(self, step: int, out: StepOutput, x: np.ndarray, mark: int) -> None:
+    def _after_send(
+        self, step: int, out: StepOutput, x: np.ndarray, mark: int, log_ns: int
+    ) -> None:
         """The rest of a period, done while the plant steps: the record (in the log before
-        the period's command, where it was decided), the score, the ground station."""
+        the period's command and stamped before it, where it was decided), the score, the
+        ground station (its frames and requests are logged after the command)."""
         t_ms = self._t_ms
         if self.recorder is not None:
             with self.recorder.insert_at(mark):
-                record_step(self.recorder, self.log_ns(), t_ms * 1_000_000, out, x)
+                record_step(self.recorder, log_ns, t_ms * 1_000_000, out, x)
         self.metrics.add(out, x, self.core.mission.goal_xyz)
         for e in out.events:
             self._event(e.text)

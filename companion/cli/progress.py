@@ -30,6 +30,11 @@ class FlightBars:
         self._disable = disable  # None: shown on a terminal only
         self._lock = threading.Lock()  # flights flown side by side report from their threads
 
+    def write(self, text: str) -> None:
+        """Print ``text`` (stdout) above the bars of the flights still flying."""
+        with self._lock:
+            tqdm.write(text)
+
     @contextmanager
     def bar(
         self, label: str, duration_s: float, position: int = 0

@@ -114,6 +114,7 @@ def fly_all(
     one flight per CPU at a time, its plant and companion pinned to that CPU, the jobs'
     flights in one queue (lockstep flights are independent: the same frames whether they
     fly side by side or in turn); a single flight unpinned."""
+    durations = {job.scenario: scenario_mod.load(job.scenario).duration_s for job in jobs}
     created = {job.out: not job.out.exists() for job in jobs}
     for job in jobs:
         try:
@@ -124,7 +125,6 @@ def fly_all(
     threading.Thread(target=import_pyplot, name="import-pyplot", daemon=True).start()
     flights = [(job, mode) for job in jobs for mode in job.modes]
     side_by_side = len(cpus) > 1 and len(flights) > 1 and not realtime
-    durations = {job.scenario: scenario_mod.load(job.scenario).duration_s for job in jobs}
 
     # A slot is a CPU (None: unpinned) and a bar's line; a flight takes a free one. A
     # flight alone is not pinned: the companion does the period's bookkeeping while the
@@ -161,10 +161,9 @@ def fly_all(
                 if results[mode].get("ok"):
                     report(job.out / f"{mode}.mcap", job.out)  # pyplot: in this thread only
                 (job.out / "summary.json").write_text(json.dumps(results, indent=2) + "\n")
-            if titles is not None:
-                print(f"### {titles[k]}", flush=True)
-            print(table(results))
-            print(f"summary: {job.out / 'summary.json'}", flush=True)
+            title = f"### {titles[k]}\n" if titles is not None else ""
+            # Above the bars of the flights still flying (the next scenario's).
+            bars.write(f"{title}{table(results)}\nsummary: {job.out / 'summary.json'}")
             ok = ok and all(r.get("ok") for r in results.values())
     finally:
         pool.shutdown(wait=True, cancel_futures=True)  # Ctrl-C: flights not started never fly

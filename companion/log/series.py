@@ -2,9 +2,10 @@
 
 A line of the report's figure is a few hundred pixels wide; an hour's flight has 720,000
 periods. Up to :data:`MAX_ROWS` rows a series keeps every row (every shipped scenario's
-figure draws every period); beyond, each bucket of rows is kept as two: its first time
-with each column's minimum and its last time with each column's maximum. The peaks the
-figure shows stay exact, and memory does not grow with the flight.
+figure draws every period); beyond, each bucket of rows is kept as two, its first time
+and its last, with each column's minimum and maximum in the order they came (a step
+stays a step, not a spike). The peaks the figure shows stay exact, and memory does not
+grow with the flight.
 """
 
 from __future__ import annotations
@@ -41,8 +42,14 @@ class Series:
 
     def _close_bucket(self) -> None:
         columns = list(zip(*self._bucket, strict=True))
-        self._kept.extend([columns[0][0], *(min(c) for c in columns[1:])])
-        self._kept.extend([columns[0][-1], *(max(c) for c in columns[1:])])
+        first, last = [columns[0][0]], [columns[0][-1]]
+        for c in columns[1:]:  # each column's extremes in the order they came
+            lo = min(range(len(c)), key=c.__getitem__)
+            hi = max(range(len(c)), key=c.__getitem__)
+            first.append(c[min(lo, hi)])
+            last.append(c[max(lo, hi)])
+        self._kept.extend(first)
+        self._kept.extend(last)
         self._bucket = []
 
     def array(self) -> np.ndarray:

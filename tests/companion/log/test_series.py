@@ -61,3 +61,11 @@ def test_the_log_read_as_written_keeps_each_topics_order(tmp_path: Path) -> None
     for topic in topics:
         assert [m for m in written if m.topic == topic] == [m for m in ordered if m.topic == topic]
     assert message_counts(tmp_path / "run.mcap")["/companion/decision"] == 3000
+
+
+def test_a_step_in_a_long_series_stays_a_step() -> None:
+    s = Series(2, 30_000)
+    for k in range(30_000):
+        s.add((k * 0.005, 0.3 if k <= 1500 else 0.0))  # a loss that goes away
+    values = s.array()[:, 1]
+    assert np.all(np.diff(values) <= 0.0)  # falls once, never comes back up
