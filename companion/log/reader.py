@@ -17,8 +17,12 @@ from mcap.reader import make_reader
 from mcap.records import Channel, Chunk, Message, Metadata, Schema
 from mcap.stream_reader import StreamReader, breakup_chunk
 from mcap.writer import CompressionType, Writer
+from zstandard import ZstdError
 
 from companion.errors import ConfigError
+
+# What a damaged chunk raises: mcap's own errors, struct's, zstd's and lz4's (RuntimeError).
+UNREADABLE = (McapError, struct.error, ValueError, EOFError, ZstdError, RuntimeError)
 
 RAW_TOPICS = ("/mavlink/plant_to_companion", "/mavlink/companion_to_plant", "/mavlink/gcs")
 
@@ -86,7 +90,7 @@ def messages(path: str | Path, topics: tuple[str, ...] | None = None) -> Iterato
                     msg.publish_time,
                     msg.data,
                 )
-        except (McapError, struct.error, ValueError, EOFError) as exc:
+        except UNREADABLE as exc:
             raise ConfigError(
                 f"{path}: not a readable MCAP log ({exc}); try qball-ftc recover"
             ) from None
@@ -116,7 +120,7 @@ def messages_as_written(path: str | Path, topics: tuple[str, ...]) -> Iterator[L
                             record.publish_time,
                             record.data,
                         )
-        except (McapError, struct.error, ValueError, EOFError) as exc:
+        except UNREADABLE as exc:
             raise ConfigError(
                 f"{path}: not a readable MCAP log ({exc}); try qball-ftc recover"
             ) from None

@@ -35,43 +35,61 @@ SERIES_TOPICS = (
 )
 
 
+class _Series:
+    """The figure's series of one log, filled message by message."""
+
+    def __init__(self, counts: dict[str, int]) -> None:
+        self.counts = counts
+        self.state = Series(6, counts.get("/vehicle/state", 0))
+        self.ref = Series(5, counts.get("/companion/reference", 0))
+        self.ctrl = Series(5, counts.get("/companion/control", 0))
+        self.fdd = Series(5, counts.get("/companion/fdd", 0))
+        self.truth: dict[int, Series] = {}
+        self.decisions: list[dict[str, Any]] = []
+
+    def add(self, topic: str, d: Any) -> None:
+        if topic == "/vehicle/state":
+            self.state.add([d["t_s"], *d["pos_ned_m"], d["rpy_rad"][1], d["rpy_rad"][2]])
+        elif topic == "/companion/reference":
+            self.ref.add([d["t_s"], *d["pos_ned_m"], d["pitch_rad"]])
+        elif topic == "/companion/control":
+            self.ctrl.add([d["t_s"], *d["pwm_cmd"]])
+        elif topic == "/companion/fdd":
+            self.fdd.add([d["t_s"], *d["w_hat"]])
+        elif topic == "/truth/fault":
+            motor = d["motor"]
+            if motor not in self.truth:
+                self.truth[motor] = Series(2, self.counts.get("/truth/fault", 0))
+            self.truth[motor].add((d["t_s"], d["w"]))
+        else:
+            self.decisions.append(d)
+
+    def arrays(self) -> dict[str, Any]:
+        return {
+            "state": self.state.array(),
+            "ref": self.ref.array(),
+            "ctrl": self.ctrl.array(),
+            "fdd": self.fdd.array(),
+            "truth": {m: [tuple(r) for r in t.array().tolist()] for m, t in self.truth.items()},
+            "decisions": self.decisions,
+            "steps": self.state.rows,
+            "finite": self.state.finite,
+        }
+
+
 def _series(log: Path) -> dict[str, Any]:
     """The figure's series, in bounded memory however long the flight
-    (:mod:`companion.log.series`)."""
-    counts = message_counts(log)
-    state = Series(6, counts.get("/vehicle/state", 0))
-    ref = Series(5, counts.get("/companion/reference", 0))
-    ctrl = Series(5, counts.get("/companion/control", 0))
-    fdd = Series(5, counts.get("/companion/fdd", 0))
-    truth: dict[int, Series] = {}
-    decisions: list[dict[str, Any]] = []
-    for m in messages_as_written(log, SERIES_TOPICS):
-        d = m.json()
-        if m.topic == "/vehicle/state":
-            state.add([d["t_s"], *d["pos_ned_m"], d["rpy_rad"][1], d["rpy_rad"][2]])
-        elif m.topic == "/companion/reference":
-            ref.add([d["t_s"], *d["pos_ned_m"], d["pitch_rad"]])
-        elif m.topic == "/companion/control":
-            ctrl.add([d["t_s"], *d["pwm_cmd"]])
-        elif m.topic == "/companion/fdd":
-            fdd.add([d["t_s"], *d["w_hat"]])
-        elif m.topic == "/truth/fault":
-            motor = d["motor"]
-            if motor not in truth:
-                truth[motor] = Series(2, counts.get("/truth/fault", 0))
-            truth[motor].add((d["t_s"], d["w"]))
-        else:
-            decisions.append(d)
-    return {
-        "state": state.array(),
-        "ref": ref.array(),
-        "ctrl": ctrl.array(),
-        "fdd": fdd.array(),
-        "truth": {motor: [tuple(row) for row in t.array().tolist()] for motor, t in truth.items()},
-        "decisions": decisions,
-        "steps": state.rows,
-        "finite": state.finite,
-    }
+    (:mod:`companion.log.series`); a damaged message is one line, not a traceback."""
+    series = _Series(message_counts(log))
+    try:
+        for m in messages_as_written(log, SERIES_TOPICS):
+            series.add(m.topic, m.json())
+    except (ValueError, KeyError, TypeError, IndexError) as exc:
+        raise ConfigError(
+            f"{log}: a message that is not the log's own ({type(exc).__name__}: {exc}); "
+            "the log is damaged"
+        ) from None
+    return series.arrays()
 
 
 def import_pyplot() -> Any:

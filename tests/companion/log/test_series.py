@@ -7,8 +7,12 @@ import math
 from pathlib import Path
 
 import numpy as np
+import pytest
+from mcap.reader import make_reader
 
+from companion.errors import ConfigError
 from companion.log.reader import message_counts, messages, messages_as_written
+from companion.log.report import report
 from companion.log.series import MAX_ROWS, Series
 from companion.log.writer import Recorder
 
@@ -69,3 +73,22 @@ def test_a_step_in_a_long_series_stays_a_step() -> None:
         s.add((k * 0.005, 0.3 if k <= 1500 else 0.0))  # a loss that goes away
     values = s.array()[:, 1]
     assert np.all(np.diff(values) <= 0.0)  # falls once, never comes back up
+
+
+def test_a_damaged_chunk_is_one_line_not_a_traceback(tmp_path: Path) -> None:
+    rec = Recorder(tmp_path / "run.mcap", "", {})
+    for period in range(3000):
+        t_ns = period * 5_000_000
+        rec.json("decision", {"t_s": period * 0.005, "kind": "x", "text": "y" * 40}, t_ns, t_ns)
+        rec.end_step()
+    rec.close()
+    data = bytearray((tmp_path / "run.mcap").read_bytes())
+    with open(tmp_path / "run.mcap", "rb") as f:
+        chunk = make_reader(f).get_summary().chunk_indexes[1]  # type: ignore[union-attr]
+    start = chunk.chunk_start_offset + chunk.chunk_length // 3
+    for k in range(start, start + chunk.chunk_length // 3):
+        data[k] ^= 0xA5
+    (tmp_path / "run.mcap").write_bytes(bytes(data))
+    with pytest.raises(ConfigError, match=r"run\.mcap"):
+        report(tmp_path / "run.mcap", tmp_path / "out")
+    assert not (tmp_path / "out").exists()  # nothing written
