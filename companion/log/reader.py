@@ -38,6 +38,16 @@ class LogMessage:
     def json(self) -> Any:
         return json.loads(self.data)
 
+    @classmethod
+    def of(cls, channel: Channel, msg: Message) -> LogMessage:
+        return cls(
+            channel.topic,
+            channel.metadata.get("direction", ""),
+            msg.log_time,
+            msg.publish_time,
+            msg.data,
+        )
+
 
 MCAP_MAGIC = b"\x89MCAP0\r\n"  # at both ends of a complete MCAP file
 
@@ -83,17 +93,9 @@ def messages(path: str | Path, topics: tuple[str, ...] | None = None) -> Iterato
             for _, channel, msg in reader.iter_messages(
                 topics=list(topics) if topics else None, log_time_order=True
             ):
-                yield LogMessage(
-                    channel.topic,
-                    channel.metadata.get("direction", ""),
-                    msg.log_time,
-                    msg.publish_time,
-                    msg.data,
-                )
+                yield LogMessage.of(channel, msg)
         except UNREADABLE as exc:
-            raise ConfigError(
-                f"{path}: not a readable MCAP log ({exc}); try qball-ftc recover"
-            ) from None
+            raise _unreadable(path, exc) from None
 
 
 def messages_as_written(path: str | Path, topics: tuple[str, ...]) -> Iterator[LogMessage]:
@@ -112,18 +114,13 @@ def messages_as_written(path: str | Path, topics: tuple[str, ...]) -> Iterator[L
                 f.seek(index.chunk_start_offset + 1 + 8)  # past the opcode and the length
                 for record in breakup_chunk(Chunk.read(ReadDataStream(f))):
                     if isinstance(record, Message) and record.channel_id in wanted:
-                        channel = wanted[record.channel_id]
-                        yield LogMessage(
-                            channel.topic,
-                            channel.metadata.get("direction", ""),
-                            record.log_time,
-                            record.publish_time,
-                            record.data,
-                        )
+                        yield LogMessage.of(wanted[record.channel_id], record)
         except UNREADABLE as exc:
-            raise ConfigError(
-                f"{path}: not a readable MCAP log ({exc}); try qball-ftc recover"
-            ) from None
+            raise _unreadable(path, exc) from None
+
+
+def _unreadable(path: str | Path, exc: Exception) -> ConfigError:
+    return ConfigError(f"{path}: not a readable MCAP log ({exc}); try qball-ftc recover")
 
 
 def message_counts(path: str | Path) -> dict[str, int]:
