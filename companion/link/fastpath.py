@@ -14,6 +14,7 @@ tests/companion/link/test_fastpath.py holds it to pymavlink over random datagram
 from __future__ import annotations
 
 import struct
+from collections.abc import Sequence
 from typing import Any
 
 from pymavlink.dialects.v20 import common as mavlink
@@ -43,14 +44,19 @@ class _Layout:
         self.crc_extra = bytes([msgtype.crc_extra])
         self.size = msgtype.unpacker.size
         self.unpack = msgtype.unpacker.unpack
+        self.unpack_from = msgtype.unpacker.unpack_from
         lengths, orders = msgtype.lengths, msgtype.orders
         self.plain = sum(lengths) == len(lengths)  # no arrays: a reordering only
         self.orders = orders
         self.slices = [(sum(lengths[:o]), lengths[o]) for o in orders]
         self.strings = any(c in msgtype.unpacker.format for c in "cs")
+        # The fields as unpacked, in order: nothing to sort, gather or terminate.
+        self.as_unpacked = self.plain and not self.strings and orders == sorted(orders)
 
-    def arguments(self, t: tuple[Any, ...]) -> list[Any]:
+    def arguments(self, t: tuple[Any, ...]) -> Sequence[Any]:
         """``decode``'s handling of sorted fields, arrays and strings."""
+        if self.as_unpacked:
+            return t
         if self.plain:
             out = [t[i] for i in self.orders]
         else:
@@ -66,6 +72,14 @@ class _Layout:
 _LAYOUTS = {t.id: _Layout(t) for t in FAST_MESSAGES}
 
 
+def _crc(covered: bytes, crc_extra: bytes) -> int:
+    """pymavlink's CRC of a frame: x25 over header and payload, then the message's extra
+    byte (its C implementation straight, when pymavlink has one)."""
+    if mavlink.mcrf4xx is None:
+        return int(mavlink.x25crc(covered + crc_extra).crc)
+    return int(mavlink.mcrf4xx(crc_extra, mavlink.mcrf4xx(covered, 0xFFFF)))
+
+
 def parse_frames(codec: Any, data: bytes) -> tuple[list[Any], int]:
     """The leading run of fast frames of ``data`` decoded, and where pymavlink takes over
     (``len(data)``: nowhere). Never on a codec that checks signatures."""
@@ -79,15 +93,16 @@ def parse_frames(codec: Any, data: bytes) -> tuple[list[Any], int]:
         layout = _LAYOUTS.get(data[i + 7] | data[i + 8] << 8 | data[i + 9] << 16)
         if data[i + 2] != 0 or end > n or layout is None:
             break
-        frame = bytearray(data[i:end])
-        crc = _CRC.unpack_from(frame, end - i - 2)[0]
-        if mavlink.x25crc(frame[1:-2] + layout.crc_extra).crc != crc:
+        crc = _CRC.unpack_from(data, end - 2)[0]
+        if _crc(data[i + 1 : end - 2], layout.crc_extra) != crc:
             break  # pymavlink reports it (BAD_DATA with its reason)
-        payload = frame[HEADER_LEN:-2]
-        if len(payload) < layout.size:
-            payload.extend(bytes(layout.size - len(payload)))
-        m = layout.msgtype(*layout.arguments(layout.unpack(payload[: layout.size])))
-        _, _, incompat, compat, seq, system, component, _, _ = _HEADER.unpack_from(frame)
+        if mlen >= layout.size:
+            fields = layout.unpack_from(data, i + HEADER_LEN)
+        else:  # MAVLink 2 trimmed the payload's trailing zeros
+            fields = layout.unpack(data[i + HEADER_LEN : end - 2] + bytes(layout.size - mlen))
+        m = layout.msgtype(*layout.arguments(fields))
+        _, _, incompat, compat, seq, system, component, _, _ = _HEADER.unpack_from(data, i)
+        frame = bytearray(data[i:end])
         m._signed = False
         m._msgbuf = frame
         m._payload = frame[6:-2]
