@@ -1,7 +1,7 @@
 """A fast decoder for the frames every period carries, held to pymavlink's own.
 
 pymavlink has no C parser: ``parse_buffer`` walks a datagram through Python-level buffer
-bookkeeping, ~10 us a frame (this takes half of that). An unsigned MAVLink 2 frame of one
+bookkeeping, ~10 us a frame (this takes 40 % of that). An unsigned MAVLink 2 frame of one
 of :data:`FAST_MESSAGES` whose CRC checks is decoded here with the message class's own
 ``unpacker``, ``orders`` and ``crc_extra`` into the message object pymavlink's ``decode``
 makes (same fields, ``_msgbuf``, ``_payload``, ``_crc``, header); everything else (a
