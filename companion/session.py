@@ -88,7 +88,6 @@ class Session:
         # state in hand -> command sent, per period: a histogram, so that memory stays flat
         self._latency_us = np.zeros(LATENCY_BINS_US, dtype=np.int64)
         self.plant_restarts = 0
-        self._heartbeat_due = False  # this period's plant heartbeat went out (the GCS's too)
 
     # ---- the loop ----------------------------------------------------------------------
 
@@ -116,12 +115,12 @@ class Session:
             # Heartbeat first: the plant's answer to it then always comes before this
             # period's state, so a lockstep log has the same order in every run. Packed in
             # the order sent: signed frames must carry increasing time stamps.
-            self._plant_heartbeat(step)
+            heartbeat = self._plant_heartbeat(step)
             self._send_plant(command.pack(self.codec))
             self._latency_us[min((time.perf_counter_ns() - t_in) // 1000, LATENCY_BINS_US - 1)] += 1
             if isinstance(self.core.searches, SearchesAfterSend):  # asked for this period
                 self.core.searches.start()
-            self._after_send(step, out, x, mark, log_ns)
+            self._after_send(step, out, x, mark, log_ns, heartbeat)
             step += 1
             t_before = t_ms
             t_ms, x = self._await_state(t_ms + self._step_ms if self.lockstep else None, command)
@@ -178,7 +177,7 @@ class Session:
         }
 
     def _after_send(
-        self, step: int, out: StepOutput, x: np.ndarray, mark: int, log_ns: int
+        self, step: int, out: StepOutput, x: np.ndarray, mark: int, log_ns: int, heartbeat: bool
     ) -> None:
         """The rest of a period, done while the plant steps: the record (in the log before
         the period's command and stamped before it, where it was decided), the score, the
@@ -195,11 +194,12 @@ class Session:
             self.gcs.events(out.events)
         if self.on_step is not None:
             self.on_step(out, x)
-        self._ground_station(step, t_ms / 1000.0)
+        self._ground_station(step, t_ms / 1000.0, heartbeat)
         if self.recorder is not None:
             self.recorder.end_step()
 
-    def _plant_heartbeat(self, step: int) -> None:
+    def _plant_heartbeat(self, step: int) -> bool:
+        """The plant's heartbeat, when due; whether it went out (the port's follows it)."""
         now = time.monotonic()
         # Lockstep: a heartbeat every simulated second, so a run's frames do not depend on
         # its speed; real time: every wall second.
@@ -208,14 +208,14 @@ class Session:
             if (self.lockstep)
             else now - self._last_heartbeat >= HEARTBEAT_S
         )
-        self._heartbeat_due = due
         if due:
             self._last_heartbeat = now
             self._send_plant(self._heartbeat())
+        return due
 
-    def _ground_station(self, step: int, t_s: float) -> None:
+    def _ground_station(self, step: int, t_s: float, heartbeat: bool) -> None:
         """The ground-station port's heartbeat (with the plant's) and its requests."""
-        if self.gcs is not None and self._heartbeat_due:
+        if self.gcs is not None and heartbeat:
             self.gcs.heartbeat()
         if self.gcs is not None and step % GCS_POLL_STEPS == 0:
             for pending in self.gcs.poll():
