@@ -39,6 +39,13 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="URL",
         help="where to bind, udpin:HOST:PORT (port 0: any free port; default %(default)s)",
     )
+    p.add_argument(
+        "--listen-fd",
+        type=int,
+        metavar="FD",
+        help="listen on this inherited, already bound UDP socket instead of --listen (how "
+        "qball-ftc run starts the plant: it knows the port before the plant has started)",
+    )
     mode = p.add_mutually_exclusive_group()
     mode.add_argument(
         "--lockstep",
@@ -108,7 +115,11 @@ def main(argv: list[str] | None = None) -> int:
         host, port = parse_listen_url(args.listen)
         sc = configure(args)
         key = load_signing_key(args.signing_key) if args.signing_key else None
-        link = UdpServer(host, port)
+        if args.listen_fd is not None:
+            link = UdpServer.inherited(args.listen_fd)
+            host = link.address[0]
+        else:
+            link = UdpServer.bind(host, port)
     except ConfigError as exc:
         print(f"qball-sitl: error: {exc}", file=sys.stderr)
         return 2

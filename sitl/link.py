@@ -33,16 +33,38 @@ def is_loopback(host: str) -> bool:
 
 
 class UdpServer:
-    """A bound UDP socket; port 0 picks a free ephemeral port."""
+    """A bound, non-blocking UDP socket: :meth:`bind` one, or take an :meth:`inherited` one."""
 
-    def __init__(self, host: str, port: int) -> None:
-        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    def __init__(self, sock: socket.socket) -> None:
+        sock.setblocking(False)
+        self.sock = sock
+
+    @classmethod
+    def bind(cls, host: str, port: int) -> UdpServer:
+        """Bind ``host:port``; port 0 picks a free ephemeral port."""
+        sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         try:
-            self.sock.bind((host, port))
+            sock.bind((host, port))
         except OSError as exc:
-            self.sock.close()
+            sock.close()
             raise ConfigError(f"cannot bind udpin:{host}:{port} ({exc.strerror})") from None
-        self.sock.setblocking(False)
+        return cls(sock)
+
+    @classmethod
+    def inherited(cls, fd: int) -> UdpServer:
+        """The bound UDP socket a parent passed as file descriptor ``fd`` (the parent knows
+        its port before this process starts, so it can start the companion at once)."""
+        try:
+            sock = socket.socket(fileno=fd)
+        except OSError as exc:
+            raise ConfigError(f"--listen-fd {fd}: not an open socket ({exc.strerror})") from None
+        if sock.family != socket.AF_INET or sock.type != socket.SOCK_DGRAM:
+            sock.detach()
+            raise ConfigError(f"--listen-fd {fd}: not an IPv4 UDP socket")
+        if sock.getsockname()[1] == 0:
+            sock.detach()
+            raise ConfigError(f"--listen-fd {fd}: the socket is not bound")
+        return cls(sock)
 
     @property
     def address(self) -> tuple[str, int]:

@@ -14,6 +14,7 @@ import os
 import re
 import select
 import signal
+import socket
 import subprocess
 import sys
 from collections.abc import Callable
@@ -58,7 +59,7 @@ def fly_mode(
     cpu: int | None = None,
     on_line: Callable[[str], None] | None = None,
 ) -> dict[str, Any]:
-    """Fly ``mode``: the plant, then the companion against it, recording ``out/<mode>.mcap``.
+    """Fly ``mode``: the plant and the companion against it, recording ``out/<mode>.mcap``.
 
     Returns the companion's result record with ``ok`` true, or ``{"ok": False, "error": ...}``
     naming why. Each line the companion prints goes to ``on_line``.
@@ -67,20 +68,26 @@ def fly_mode(
     common = ["--realtime"] if realtime else []  # options both processes take
     if signing_key:
         common += ["--signing-key", signing_key]
-    plant = subprocess.Popen(
-        _plant_args(scenario, mode, common),
-        stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
-        text=True,
-        env=env,
-    )
-    _pin(plant, cpu)
     result_file = out / f"{mode}.result.json"
     result_file.unlink(missing_ok=True)
+    # The plant's socket is bound here and handed down, so its port is known at once and
+    # both processes start side by side (the companion's first heartbeat waits in the
+    # socket's queue if it is up first); the plant's first line still confirms the port.
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as sock:
+        sock.bind(("127.0.0.1", 0))
+        port = sock.getsockname()[1]
+        plant = subprocess.Popen(
+            _plant_args(scenario, mode, sock.fileno(), common),
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            text=True,
+            env=env,
+            pass_fds=(sock.fileno(),),
+        )
+    _pin(plant, cpu)
     companion: subprocess.Popen[str] | None = None
     last: collections.deque[str] = collections.deque(maxlen=ERROR_LINES)
     try:
-        port = plant_port(plant)
         companion = subprocess.Popen(
             _companion_args(scenario, out, mode, port, common),
             stdout=subprocess.PIPE,
@@ -89,6 +96,8 @@ def fly_mode(
             env=env,
         )
         _pin(companion, cpu)
+        if plant_port(plant) != port:
+            raise ConfigError(f"the plant did not listen on the port it was given ({port})")
         assert companion.stdout is not None
         for line in companion.stdout:
             if not line.startswith(PROGRESS_PREFIX):
@@ -103,9 +112,10 @@ def fly_mode(
         _reap(companion, plant)
         raise
     finally:
-        if plant.poll() is None:
-            plant.terminate()
-        _reap(plant)
+        for proc in (companion, plant):  # still running only if something went wrong
+            if proc is not None and proc.poll() is None:
+                proc.terminate()
+        _reap(companion, plant)
     if rc in INTERRUPTED:
         return {"ok": False, "error": "interrupted"}
     if rc != 0 or not result_file.exists():
@@ -123,9 +133,9 @@ def _pin(proc: subprocess.Popen[str], cpu: int | None) -> None:
             os.sched_setaffinity(proc.pid, {cpu})
 
 
-def _plant_args(scenario: Path, mode: str, common: list[str]) -> list[str]:
-    """``qball-sitl`` on a free loopback port; ``nominal`` flies without the faults."""
-    args = [sys.executable, "-m", "sitl", "--listen", "udpin:127.0.0.1:0"]
+def _plant_args(scenario: Path, mode: str, listen_fd: int, common: list[str]) -> list[str]:
+    """``qball-sitl`` on the bound socket ``listen_fd``; ``nominal`` flies without the faults."""
+    args = [sys.executable, "-m", "sitl", "--listen-fd", str(listen_fd)]
     args += ["--scenario", str(scenario), *common]
     if mode == "nominal":
         args.append("--no-faults")

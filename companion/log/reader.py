@@ -6,16 +6,17 @@ import contextlib
 import json
 import os
 import struct
-from collections.abc import Iterator
+from collections.abc import Collection, Iterator
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, BinaryIO
 
 from mcap.data_stream import ReadDataStream
 from mcap.exceptions import McapError
+from mcap.opcode import Opcode
 from mcap.reader import make_reader
 from mcap.records import Channel, Chunk, Message, Metadata, Schema
-from mcap.stream_reader import StreamReader, breakup_chunk
+from mcap.stream_reader import StreamReader, get_chunk_data_stream
 from mcap.writer import CompressionType, Writer
 from zstandard import ZstdError
 
@@ -100,9 +101,11 @@ def messages(path: str | Path, topics: tuple[str, ...] | None = None) -> Iterato
 
 def messages_as_written(path: str | Path, topics: tuple[str, ...]) -> Iterator[LogMessage]:
     """Messages of ``topics`` in the order written (each topic's own order), chunk by
-    chunk: no merge by log time (the report's series need none; 0.1 s of a 30 s flight's
-    0.57 s), and memory bounded where mcap 1.6's own file-order reading reads every
-    chunk before it yields a message (160 MB for a 200 s flight against 35 MB)."""
+    chunk: no merge by log time (the report's series need none), and memory bounded where
+    mcap 1.6's own file-order reading reads every chunk before it yields a message (160 MB
+    for a 200 s flight against 35 MB). Each chunk's records are scanned in place
+    (:func:`_chunk_messages`): a third of the report's reading was mcap building a record
+    object for every raw frame it then skipped."""
     with _open_log(path) as f:
         try:
             summary = make_reader(f).get_summary()
@@ -112,11 +115,45 @@ def messages_as_written(path: str | Path, topics: tuple[str, ...]) -> Iterator[L
             wanted = {i: c for i, c in summary.channels.items() if c.topic in topics}
             for index in sorted(summary.chunk_indexes, key=lambda c: c.chunk_start_offset):
                 f.seek(index.chunk_start_offset + 1 + 8)  # past the opcode and the length
-                for record in breakup_chunk(Chunk.read(ReadDataStream(f))):
-                    if isinstance(record, Message) and record.channel_id in wanted:
-                        yield LogMessage.of(wanted[record.channel_id], record)
+                stream, size = get_chunk_data_stream(Chunk.read(ReadDataStream(f)))
+                for channel_id, log_ns, publish_ns, data in _chunk_messages(
+                    stream.read(size), wanted.keys()
+                ):
+                    channel = wanted[channel_id]
+                    yield LogMessage(
+                        channel.topic,
+                        channel.metadata.get("direction", ""),
+                        log_ns,
+                        publish_ns,
+                        data,
+                    )
         except UNREADABLE as exc:
             raise _unreadable(path, exc) from None
+
+
+_MESSAGE = int(Opcode.MESSAGE)
+_RECORD_HEAD = struct.Struct("<BQ")  # opcode, length of what follows
+_MESSAGE_HEAD = struct.Struct("<HIQQ")  # channel id, sequence, log time, publish time
+
+
+def _chunk_messages(
+    records: bytes, channels: Collection[int]
+) -> Iterator[tuple[int, int, int, bytes]]:
+    """``(channel id, log ns, publish ns, data)`` of the Message records (opcode 0x05) of
+    ``channels`` in a chunk's uncompressed records, in order (the MCAP spec's layout: a
+    record is opcode u8, length u64, then its fields; a message's are channel id u16,
+    sequence u32, log time u64, publish time u64, then the data)."""
+    offset, end = 0, len(records)
+    while offset < end:
+        opcode, length = _RECORD_HEAD.unpack_from(records, offset)
+        body = offset + _RECORD_HEAD.size
+        offset = body + length
+        if offset > end:
+            raise ValueError(f"a record of {length} bytes runs past the end of its chunk")
+        if opcode == _MESSAGE:
+            channel_id, _, log_ns, publish_ns = _MESSAGE_HEAD.unpack_from(records, body)
+            if channel_id in channels:
+                yield channel_id, log_ns, publish_ns, records[body + _MESSAGE_HEAD.size : offset]
 
 
 def _unreadable(path: str | Path, exc: Exception) -> ConfigError:

@@ -15,6 +15,10 @@ from companion.log.reader import message_counts, messages_as_written, metadata
 from companion.log.series import Series
 
 FIGURE_DPI = 90
+# Fixed margins (what tight_layout chose, with room for wider tick labels and the two-line
+# title): tight_layout measured every label by drawing the figure once more, a third of
+# the report's time for a short flight.
+LAYOUT = {"left": 0.11, "right": 0.983, "bottom": 0.045, "top": 0.935, "hspace": 0.21}
 PANELS = ("Height", "Pitch", "Position north", "Motor PWM", "Loss of effectiveness")
 MARKS = {
     "fault_detected": ("detected", "tab:orange"),
@@ -122,11 +126,11 @@ def report(log: str | Path, out_dir: str | Path) -> dict[str, Any]:
     _mark_events(axes, s)
     mode = meta.get("versions", {}).get("mode", "?")
     fig.suptitle(
-        f"{scenario.get('name', log.stem)} - {mode}   (red dashed: fault; orange: "
-        "detected; red dotted: diagnosed; purple: re-plan; black: crash, motors cut)",
+        f"{scenario.get('name', log.stem)} - {mode}\nred dashed: fault; orange: detected; "
+        "red dotted: diagnosed; purple: re-plan; black: crash, motors cut",
         fontsize=10,
     )
-    fig.tight_layout()
+    fig.subplots_adjust(**LAYOUT)
     png = out / f"{log.stem}.png"
     fig.savefig(png, dpi=FIGURE_DPI)
     drawn = {title: _lines(ax) for ax, title in zip(axes, PANELS, strict=True)}

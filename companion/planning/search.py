@@ -5,7 +5,6 @@ from __future__ import annotations
 from collections.abc import Callable
 
 import numpy as np
-from scipy.optimize import brentq
 
 from companion.errors import InfeasibleError
 
@@ -37,6 +36,8 @@ def smallest_feasible(
     hi, g_hi = _first_feasible(violation, max(guess_s, T_MIN_S), t_max_s)
     if slope is not None:
         return _newton_edge(violation, slope, hi, g_hi, xtol_s)
+    from scipy.optimize import brentq  # here: scipy.optimize takes 0.15 s to import
+
     lo, step = hi, GROWTH
     while violation(lo := lo / step) <= 0.0:
         hi = lo

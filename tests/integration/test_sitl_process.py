@@ -211,3 +211,57 @@ def test_bad_arguments_give_one_line(tmp_path: Path) -> None:
         assert r.returncode == 2, args
         lines = r.stderr.strip().splitlines()
         assert len(lines) == 1 and "error" in lines[0] and "Traceback" not in r.stderr, r.stderr
+
+
+def test_an_inherited_socket_is_listened_on_and_keeps_what_came_early() -> None:
+    """``--listen-fd``: how ``qball-ftc run`` starts the plant and the companion side by
+    side. A command sent before the plant process exists waits in the socket's queue and
+    is answered: the period's state comes back, stepped once."""
+    import subprocess
+    import sys
+
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as sock:
+        sock.bind(("127.0.0.1", 0))
+        port = sock.getsockname()[1]
+        c = Client(port)
+        c.mav.servo_output_raw_send(0, 0, *(HOVER_US,) * 4, 0, 0, 0, 0)  # nobody reads yet
+        proc = subprocess.Popen(
+            [sys.executable, "-m", "sitl", "--listen-fd", str(sock.fileno())],
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            text=True,
+            pass_fds=(sock.fileno(),),
+        )
+    try:
+        assert proc.stdout is not None
+        assert f"udpin:127.0.0.1:{port} " in proc.stdout.readline()
+        att = c.recv("ATTITUDE", 10.0, time_boot_ms=5)
+        assert att is not None  # the early command was kept and stepped the plant
+        assert c.step(5000, (HOVER_US,) * 4)[0].time_boot_ms == 10
+    finally:
+        c.close()
+        proc.terminate()
+        proc.communicate(timeout=30)
+
+
+def test_a_listen_fd_that_is_no_bound_udp_socket_is_one_line() -> None:
+    import subprocess
+    import sys
+
+    tcp = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
+    unbound = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    try:
+        for fd, why in ((99, "not an open socket"), (tcp.fileno(), "not an IPv4 UDP socket"),
+                        (unbound.fileno(), "not bound")):  # fmt: skip
+            r = subprocess.run(
+                [sys.executable, "-m", "sitl", "--listen-fd", str(fd)],
+                capture_output=True,
+                text=True,
+                timeout=30,
+                pass_fds=(tcp.fileno(), unbound.fileno()),
+            )
+            lines = r.stderr.strip().splitlines()
+            assert r.returncode == 2 and len(lines) == 1 and why in lines[0], r.stderr
+    finally:
+        tcp.close()
+        unbound.close()

@@ -4,14 +4,17 @@ kept; the log read in the order written gives each topic's messages in their ord
 from __future__ import annotations
 
 import math
+import struct
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
 from mcap.reader import make_reader
+from mcap.writer import CompressionType, Writer
 
 from companion.errors import ConfigError
-from companion.log.reader import message_counts, messages, messages_as_written
+from companion.log.reader import _chunk_messages, message_counts, messages, messages_as_written
 from companion.log.report import report
 from companion.log.series import MAX_ROWS, Series
 from companion.log.writer import Recorder
@@ -92,3 +95,39 @@ def test_a_damaged_chunk_is_one_line_not_a_traceback(tmp_path: Path) -> None:
     with pytest.raises(ConfigError, match=r"run\.mcap"):
         report(tmp_path / "run.mcap", tmp_path / "out")
     assert not (tmp_path / "out").exists()  # nothing written
+
+
+@pytest.mark.parametrize("compression", [CompressionType.LZ4, CompressionType.ZSTD])
+def test_the_scan_reads_what_mcaps_own_reader_reads(tmp_path: Path, compression: Any) -> None:
+    """An MCAP file from mcap's own writer (LZ4, as logs before zstd were, or zstd), with
+    schemas, several channels and empty messages, read chunk by chunk in place."""
+    rng = np.random.default_rng(3)
+    with open(tmp_path / "any.mcap", "wb") as f:
+        w = Writer(f, compression=compression, chunk_size=4096)
+        w.start()
+        schema = w.register_schema("s", "jsonschema", b"{}")
+        ids = [
+            w.register_channel(f"/t{k}", "json", schema, {"direction": f"d{k}"}) for k in range(3)
+        ]
+        for n in range(2000):
+            channel = ids[int(rng.integers(3))]
+            data = rng.bytes(int(rng.integers(0, 300)))
+            w.add_message(channel, n * 1000, data, n * 1000 + 7, sequence=n)
+        w.finish()
+    topics = ("/t0", "/t2")
+    with open(tmp_path / "any.mcap", "rb") as f:
+        own = [
+            (c.topic, c.metadata["direction"], m.log_time, m.publish_time, m.data)
+            for _, c, m in make_reader(f).iter_messages(topics=list(topics), log_time_order=False)
+        ]
+    scanned = [
+        (m.topic, m.direction, m.log_ns, m.publish_ns, m.data)
+        for m in messages_as_written(tmp_path / "any.mcap", topics)
+    ]
+    assert scanned == own and len(own) > 1000
+
+
+def test_a_record_running_past_its_chunk_is_refused() -> None:
+    records = struct.pack("<BQ", 5, 1000) + b"\0" * 40  # a message claiming 1000 bytes
+    with pytest.raises(ValueError, match="runs past the end of its chunk"):
+        list(_chunk_messages(records, {0}))
