@@ -7,6 +7,9 @@ straightforward row-by-row version it is tested against.
 
 from __future__ import annotations
 
+from functools import cache
+from itertools import pairwise
+from math import comb
 from typing import NamedTuple
 
 import numpy as np
@@ -64,6 +67,63 @@ def _pick(c: np.ndarray, tau: np.ndarray) -> Extrema:
     rows = np.arange(c.shape[0])
     lo, hi = np.argmin(vals, axis=1), np.argmax(vals, axis=1)
     return Extrema(vals[rows, lo], tau[rows, lo], vals[rows, hi], tau[rows, hi])
+
+
+ENCLOSURE_PIECES = 4  # sub-intervals of [0, 1] for the Bernstein bounds
+ENCLOSURE_SAMPLES = 17  # Chebyshev-Lobatto points of [0, 1] at which the rows are evaluated
+ROUNDING_SAFETY = 4.0  # times the textbook bound n eps sum |a_j c_j| of a dot product
+
+
+class Enclosure(NamedTuple):
+    """Per row, what the polynomial's range on [0, 1] is known to contain and to lie in:
+    the true minimum in [lower, reached_lo] and the true maximum in [reached_hi, upper]."""
+
+    lower: np.ndarray
+    reached_lo: np.ndarray
+    reached_hi: np.ndarray
+    upper: np.ndarray
+
+
+def enclosure(coeffs: np.ndarray) -> Enclosure:
+    """Bounds of each row's range on [0, 1] without roots, rounding included (``coeffs``
+    (k, n), lowest power first). Outside: the least and greatest Bernstein coefficient on
+    each of :data:`ENCLOSURE_PIECES` sub-intervals (a polynomial lies between them).
+    Inside: the least and greatest value at :data:`ENCLOSURE_SAMPLES` points. Each is a
+    dot product with a fixed, non-negative map, so its rounding is at most ``n eps`` times
+    the same product in absolute values (the plans' PWM rows have coefficients of 1e10
+    for values of 0.03: this term, not the Bernstein bound, is what limits the bounds)."""
+    pieces, samples = _enclosure_maps(coeffs.shape[1])
+    size = np.abs(coeffs)
+    rounding = ROUNDING_SAFETY * coeffs.shape[1] * np.finfo(float).eps
+    bern, bern_err = coeffs @ pieces, rounding * (size @ pieces)
+    values, values_err = coeffs @ samples, rounding * (size @ samples)
+    return Enclosure(
+        (bern - bern_err).min(axis=1),
+        (values + values_err).min(axis=1),
+        (values - values_err).max(axis=1),
+        (bern + bern_err).max(axis=1),
+    )
+
+
+@cache
+def _enclosure_maps(n: int) -> tuple[np.ndarray, np.ndarray]:
+    """(n, pieces * n) maps of a row's coefficients to its Bernstein coefficients on each
+    sub-interval, and (n, samples) powers of the sample points; all entries in [0, 1]."""
+    d = n - 1
+    to_bernstein = np.array(
+        [[comb(k, j) / comb(d, j) if j <= k else 0.0 for j in range(n)] for k in range(n)]
+    )
+    edges = np.linspace(0.0, 1.0, ENCLOSURE_PIECES + 1)
+    maps = []
+    for a, b in pairwise(edges.tolist()):
+        # q(s) = p(a + (b - a) s): coefficient j of q from coefficient k of p
+        shift = np.array(
+            [[comb(k, j) * a ** (k - j) * (b - a) ** j if j <= k else 0.0 for k in range(n)]
+             for j in range(n)]
+        )  # fmt: skip
+        maps.append((to_bernstein @ shift).T)
+    tau = 0.5 - 0.5 * np.cos(np.linspace(0.0, np.pi, ENCLOSURE_SAMPLES))
+    return np.hstack(maps), tau[None, :] ** np.arange(n)[:, None]
 
 
 def extrema_reference(coeffs: np.ndarray) -> Extrema:

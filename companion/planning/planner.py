@@ -15,7 +15,7 @@ import numpy as np
 from companion.errors import InfeasibleError
 from companion.model import ModelParams
 from companion.planning.certificate import Certificate, certify
-from companion.planning.extrema import Extrema, extrema
+from companion.planning.extrema import Extrema, enclosure, extrema
 from companion.planning.profile import N_BC, boundary_coeffs
 from companion.planning.quadrotor import (
     Limits,
@@ -32,6 +32,7 @@ ZERO_MOVE_M = 1e-9
 REPLAN_XTOL_S = 1e-4  # 0.1 ms of t_f: far below the 5 ms control period
 REPLAN_T_MAX_S = 120.0
 ANGLE_WIDEN = 1.0 + 1e-6  # a widened bound sits just above the start's angle
+PRUNE_MIN_COEFFS = 16  # rows of lower degree: all their roots cost less than the pruning
 
 
 @dataclass(frozen=True)
@@ -69,6 +70,35 @@ class _Bounds:
         j = int(np.argmax(excess))
         return float(excess[j]), j, float(tau[j])
 
+    def worst_of(self, rows: np.ndarray) -> tuple[float, int, float, Extrema | None]:
+        """``worst(extrema(rows))``, bit for bit, with the exact extrema (an eigenvalue
+        problem per row, nearly all of a search's time) only for the rows that could hold
+        the worst excess: a bound whose excess cannot reach what a sample of the rows
+        already shows is not the largest (:func:`~companion.planning.extrema.enclosure`),
+        and a row with only such bounds is left out. Each row's extrema do not depend on
+        the others', so the rest give the same numbers and the same first largest excess.
+        The fourth item is every row's extrema when they were all computed, else None.
+        On the paper-lab decision 78 of 92 evaluations are left with one row of 12."""
+        if rows.shape[1] < PRUNE_MIN_COEFFS:  # low degree: the roots cost little
+            ext = extrema(rows)
+            return (*self.worst(ext), ext)
+        e = enclosure(rows)
+        up = self.SIGN > 0
+        reach = np.where(up, e.upper[self.ROW], -e.lower[self.ROW])  # at most
+        shown = np.where(up, e.reached_hi[self.ROW], -e.reached_lo[self.ROW])  # at least
+        can = (reach - self.bound) / self.scale
+        floor = np.max((shown - self.bound) / self.scale)
+        keep = np.zeros(rows.shape[0], bool)
+        keep[self.ROW[can >= floor]] = True
+        if keep.all() or not (np.isfinite(can).all() and np.isfinite(floor)):
+            ext = extrema(rows)
+            return (*self.worst(ext), ext)
+        kept = np.flatnonzero(keep)
+        lo, hi = np.full(rows.shape[0], np.inf), np.full(rows.shape[0], -np.inf)
+        lo_tau, hi_tau = np.zeros(rows.shape[0]), np.zeros(rows.shape[0])
+        lo[kept], lo_tau[kept], hi[kept], hi_tau[kept] = extrema(rows[kept])
+        return (*self.worst(Extrema(lo, lo_tau, hi, hi_tau)), None)  # the others: never worst
+
     def excess_at(self, rows: np.ndarray, j: int, tau: float) -> float:
         value = float(np.polynomial.polynomial.polyval(tau, rows[self.ROW[j]]))
         return float((self.SIGN[j] * value - self.bound[j]) / self.scale[j])
@@ -77,7 +107,7 @@ class _Bounds:
 def violation(p: ModelParams, limits: Limits, coeffs: np.ndarray, duration_s: float) -> float:
     """Worst excess over every bound of the move (<= 0: feasible), from exact extrema."""
     rows = signal_rows(p, coeffs, duration_s, limits)
-    return _Bounds(p, limits).worst(extrema(rows))[0]
+    return _Bounds(p, limits).worst_of(rows)[0]
 
 
 def plan_rest_to_rest(
@@ -129,12 +159,11 @@ def plan_from_state(
         return boundary_coeffs(initial, final, t)
 
     bounds = _Bounds(p, limits)
-    last: dict[float, tuple[np.ndarray, Extrema, int, float]] = {}  # the evaluations, by t
+    last: dict[float, tuple[np.ndarray, Extrema | None, int, float]] = {}  # by t
 
     def g(t: float) -> float:
         rows = signal_rows(p, coeffs(t), t, limits)
-        ext = extrema(rows)
-        value, j, tau = bounds.worst(ext)
+        value, j, tau, ext = bounds.worst_of(rows)
         last[t] = (rows, ext, j, tau)
         return value
 
@@ -150,7 +179,9 @@ def plan_from_state(
     guess = max((c.t_f_s for c in closed_form_candidates(p, delta, limits)), default=0.0)
     t_f = smallest_feasible(g, max(guess, 0.05), REPLAN_T_MAX_S, REPLAN_XTOL_S, slope)
     traj = Trajectory(t_now_s, t_f, coeffs(t_f))
-    return Plan(traj, certify(p, limits, traj, "moving-state", ext=last[t_f][1]))
+    rows, ext, _, _ = last[t_f]
+    ext = extrema(rows) if ext is None else ext  # the certificate states every bound's margin
+    return Plan(traj, certify(p, limits, traj, "moving-state", ext=ext))
 
 
 def widen_angles(p: ModelParams, limits: Limits, initial: np.ndarray) -> Limits:

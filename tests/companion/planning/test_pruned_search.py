@@ -1,0 +1,100 @@
+"""The search's shortcut (planner ``_Bounds.worst_of``): the exact extrema only for the rows
+that could hold the worst excess. Its enclosure must contain each row's true range, and
+the worst excess it returns must be the full computation's, bit for bit."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+from fractions import Fraction
+from math import radians
+
+import numpy as np
+import pytest
+
+import companion.planning.planner as planner
+from companion.model import ModelParams
+from companion.planning.extrema import ENCLOSURE_SAMPLES, enclosure, extrema
+from companion.planning.quadrotor import Limits, reserve_share, signal_rows
+from companion.planning.stop import stop_coeffs
+
+P = ModelParams(mass_kg=1.6)
+POST = replace(
+    reserve_share(P, Limits(radians(15), radians(15), 1.0, (1.0, 0.7, 1.0, 1.0)), 0.03),
+    tilt=True,
+)
+
+
+def _stop_rows(rng: np.random.Generator, limits: Limits) -> tuple[np.ndarray, float]:
+    """The rows of a stop from a random moving, tilted start: degree 35 with the tilt, and
+    coefficients up to 1e10 for values of 0.03 (what makes rounding matter)."""
+    d = np.zeros((5, 3))
+    d[0] = rng.uniform(-1.0, 1.0, 3)
+    d[1] = rng.normal(0.0, 0.6, 3)
+    d[2, :2] = rng.normal(0.0, 2.0, 2)
+    d[3, :2] = rng.normal(0.0, 4.0, 2)
+    d[4, :2] = rng.normal(0.0, 20.0, 2)
+    t_s = float(rng.uniform(0.3, 4.0))
+    return signal_rows(P, stop_coeffs(d, t_s), t_s, limits), t_s
+
+
+def _exact_values(row: np.ndarray, taus: list[Fraction]) -> list[Fraction]:
+    """The row's values at ``taus``, in exact arithmetic."""
+    c = [Fraction(float(v)) for v in row]
+    values = []
+    for tau in taus:
+        acc = Fraction(0)
+        for coef in reversed(c):
+            acc = acc * tau + coef
+        values.append(acc)
+    return values
+
+
+def _samples() -> np.ndarray:
+    return 0.5 - 0.5 * np.cos(np.linspace(0.0, np.pi, ENCLOSURE_SAMPLES))
+
+
+def test_the_enclosure_contains_the_true_range_of_ill_conditioned_rows() -> None:
+    rng = np.random.default_rng(7)
+    checked = 0
+    for _ in range(6):
+        rows, _ = _stop_rows(rng, POST)
+        e = enclosure(rows)
+        for i in range(rows.shape[0]):
+            dense = _exact_values(rows[i], [Fraction(k, 400) for k in range(401)])
+            # The whole range lies in [lower, upper] ...
+            assert Fraction(float(e.lower[i])) <= min(dense)
+            assert max(dense) <= Fraction(float(e.upper[i]))
+            # ... and the range reaches reached_lo and reached_hi (at the sample points).
+            at = _exact_values(rows[i], [Fraction(float(t)) for t in _samples()])
+            assert min(at) <= Fraction(float(e.reached_lo[i]))
+            assert Fraction(float(e.reached_hi[i])) <= max(at)
+            checked += 1
+    assert checked == 6 * 6
+
+
+@pytest.mark.parametrize(
+    "limits", [POST, replace(POST, yaw_shift_max=0.001, grace_s=0.2)], ids=["motors", "yaw-free"]
+)
+def test_the_worst_excess_is_the_full_computations_bit_for_bit(
+    limits: Limits, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    sizes: list[int] = []
+    real = planner.extrema
+
+    def counted(rows: np.ndarray) -> object:
+        sizes.append(rows.shape[0])
+        return real(rows)
+
+    rng = np.random.default_rng(11)
+    bounds = planner._Bounds(P, limits)
+    cases = [_stop_rows(rng, limits)[0] for _ in range(150)]
+    monkeypatch.setattr(planner, "extrema", counted)
+    fast = [bounds.worst_of(rows) for rows in cases]
+    monkeypatch.undo()
+    full = [bounds.worst(extrema(rows)) for rows in cases]
+    assert [np.float64(v).tobytes() for v, *_ in fast] == [
+        np.float64(v).tobytes() for v, _, _ in full
+    ]
+    assert [(j, tau) for _, j, tau, _ in fast] == [(j, tau) for _, j, tau in full]
+    n_rows = cases[0].shape[0]
+    assert min(sizes) < n_rows  # the shortcut was taken, not only the full computation
