@@ -1,6 +1,6 @@
-"""Where a short flight's wall time goes: the plant and the companion started as
-``qball-ftc run`` starts them (one CPU, lockstep, recording on), with the time of each
-line they print.
+"""Where a short flight's wall time goes: one mode flown as ``qball-ftc run`` flies it
+(``fly_mode``: the plant and the companion started side by side, unpinned, lockstep,
+recording on), then its PNG, with the time of each line the companion prints.
 
     OPENBLAS_NUM_THREADS=1 python bench/startup_timeline.py [--duration-s 2]
 """
@@ -8,16 +8,14 @@ line they print.
 from __future__ import annotations
 
 import argparse
-import os
 import re
-import subprocess
-import sys
 import tempfile
 import time
 from pathlib import Path
 
 from companion import scenario as scenario_mod
-from companion.flights.process import loop_cpu
+from companion.flights.process import fly_mode
+from companion.log.report import import_pyplot, report
 
 
 def main() -> int:
@@ -29,43 +27,20 @@ def main() -> int:
     def stamp(what: str) -> None:
         print(f"{time.perf_counter() - t0:7.3f} s  {what}", flush=True)
 
-    env = dict(os.environ, OPENBLAS_NUM_THREADS="1", PYTHONUNBUFFERED="1")
-    cpu = loop_cpu()
+    import_pyplot()  # run imports it beside the flight
+    stamp("pyplot imported (run: on a thread beside the flight)")
     with tempfile.TemporaryDirectory() as tmp:
         text = scenario_mod.find("paper-lab").read_text()
         scenario = Path(tmp) / "short.toml"
         scenario.write_text(
             re.sub(r"duration_s = [0-9.]+", f"duration_s = {args.duration_s}", text)
         )
-        plant = subprocess.Popen(
-            [sys.executable, "-m", "sitl", "--listen", "udpin:127.0.0.1:0",
-             "--scenario", str(scenario)],
-            stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True, env=env,
-        )  # fmt: skip
-        if cpu is not None:
-            os.sched_setaffinity(plant.pid, {cpu})
-        assert plant.stdout is not None
-        line = plant.stdout.readline()
-        stamp(f"plant: {line.strip()}")
-        port = re.search(r"127\.0\.0\.1:(\d+)", line)
-        assert port is not None, line
-        companion = subprocess.Popen(
-            [sys.executable, "-m", "companion.cli.companion",
-             "--plant", f"udpout:127.0.0.1:{port.group(1)}", "--gcs", "udpin:127.0.0.1:0",
-             "--scenario", str(scenario), "--mode", "ftc+replan",
-             "--record", str(Path(tmp) / "f.mcap"), "--result", str(Path(tmp) / "r.json")],
-            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, env=env,
-        )  # fmt: skip
-        if cpu is not None:
-            os.sched_setaffinity(companion.pid, {cpu})
-        assert companion.stdout is not None
-        for out in companion.stdout:
-            stamp(f"companion: {out.strip()[:72]}")
-        companion.wait()
-        stamp("companion exited")
-        plant.terminate()
-        plant.wait()
-        stamp("plant reaped")
+        t0 = time.perf_counter()
+        stamp("flight starts")
+        record = fly_mode(scenario, Path(tmp), "ftc+replan", on_line=lambda line: stamp(line[:80]))
+        stamp(f"both processes gone (ok {record['ok']})")
+        report(Path(tmp) / "ftc+replan.mcap", Path(tmp))
+        stamp("PNG and summary written")
     return 0
 
 
