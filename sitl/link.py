@@ -58,6 +58,8 @@ class UdpServer:
             sock = socket.socket(fileno=fd)
         except OSError as exc:
             raise ConfigError(f"--listen-fd {fd}: not an open socket ({exc.strerror})") from None
+        except ValueError:  # a negative descriptor
+            raise ConfigError(f"--listen-fd {fd}: not a file descriptor") from None
         if sock.family != socket.AF_INET or sock.type != socket.SOCK_DGRAM:
             sock.detach()
             raise ConfigError(f"--listen-fd {fd}: not an IPv4 UDP socket")

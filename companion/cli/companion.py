@@ -29,6 +29,7 @@ from companion.link.ground_station import GroundStation
 from companion.link.udp import UdpServerLink, is_loopback, open_link, parse_url
 from companion.log.record import RecordingLink
 from companion.log.writer import Recorder
+from companion.planning.search import import_brentq
 from companion.searches import SearchesAfterSend
 from companion.session import LinkError, Session
 from companion.state import ITH, IX, IY, IZ
@@ -71,6 +72,13 @@ def build_parser() -> Parser:
     p.add_argument("--record", metavar="FILE.mcap", help="record every frame and decision to MCAP")
     p.add_argument("--quiet", action="store_true", help="no progress lines")
     p.add_argument(
+        "--wait-for-plant",
+        action="store_true",
+        help="get ready, then wait for a line on stdin before opening the links and the log "
+        "(qball-ftc run starts the companion beside the plant and writes it once the plant "
+        "listens; end of input first: exit)",
+    )
+    p.add_argument(
         "--signing-key",
         metavar="FILE",
         help="MAVLink 2 signing on the plant link and the ground-station port: a 32-byte key "
@@ -90,6 +98,10 @@ def main(argv: list[str] | None = None) -> int:
         key = load_signing_key(args.signing_key) if args.signing_key else None
         searches = SearchesAfterSend() if args.realtime else None
         core = CompanionCore(sc, cached_design(sc.model, sc.lqr), searches)
+        if args.realtime:
+            import_brentq()
+        if args.wait_for_plant and not sys.stdin.readline():
+            raise ConfigError("--wait-for-plant: stdin closed before the plant was ready")
         plant = open_link(args.plant)
         gcs_link = open_link(args.gcs) if args.gcs else None
         recorder = _recorder(args, sc) if args.record else None

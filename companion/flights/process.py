@@ -71,8 +71,10 @@ def fly_mode(
     result_file = out / f"{mode}.result.json"
     result_file.unlink(missing_ok=True)
     # The plant's socket is bound here and handed down, so its port is known at once and
-    # both processes start side by side (the companion's first heartbeat waits in the
-    # socket's queue if it is up first); the plant's first line still confirms the port.
+    # both processes start side by side; the companion waits, ready, until the plant's
+    # first line confirms it listens, and only then opens its links and its log: its first
+    # heartbeat meets a plant in its loop, as when the companion started after the plant
+    # (lockstep frames do not depend on which was up first).
     with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as sock:
         sock.bind(("127.0.0.1", 0))
         port = sock.getsockname()[1]
@@ -90,6 +92,7 @@ def fly_mode(
     try:
         companion = subprocess.Popen(
             _companion_args(scenario, out, mode, port, common),
+            stdin=subprocess.PIPE,
             stdout=subprocess.PIPE,
             stderr=subprocess.STDOUT,
             text=True,
@@ -98,6 +101,7 @@ def fly_mode(
         _pin(companion, cpu)
         if plant_port(plant) != port:
             raise ConfigError(f"the plant did not listen on the port it was given ({port})")
+        _go(companion)
         assert companion.stdout is not None
         for line in companion.stdout:
             if not line.startswith(PROGRESS_PREFIX):
@@ -126,6 +130,14 @@ def fly_mode(
     return record
 
 
+def _go(companion: subprocess.Popen[str]) -> None:
+    """Tell a companion started with ``--wait-for-plant`` that the plant listens."""
+    assert companion.stdin is not None
+    with contextlib.suppress(BrokenPipeError):  # it exited already: its output says why
+        companion.stdin.write("go\n")
+        companion.stdin.close()
+
+
 def _pin(proc: subprocess.Popen[str], cpu: int | None) -> None:
     """Pin a child to ``cpu`` (set from here: ``preexec_fn`` is unsafe with threads)."""
     if cpu is not None:
@@ -149,6 +161,7 @@ def _companion_args(
     return [
         *(sys.executable, "-m", "companion.cli.companion"),
         *("--plant", f"udpout:127.0.0.1:{plant_port}", "--gcs", "udpin:127.0.0.1:0"),
+        "--wait-for-plant",
         *("--scenario", str(scenario), "--mode", mode),
         *("--result", str(out / f"{mode}.result.json"), "--record", str(out / f"{mode}.mcap")),
         *common,
@@ -175,6 +188,7 @@ def plant_port(plant: subprocess.Popen[str], startup_s: float = STARTUP_S) -> in
 
 
 def _reap(*procs: subprocess.Popen[str] | None) -> None:
+    """Wait for each process (killing one that hangs) and close our ends of its pipes."""
     for proc in procs:
         if proc is None:
             continue
@@ -183,3 +197,6 @@ def _reap(*procs: subprocess.Popen[str] | None) -> None:
         except subprocess.TimeoutExpired:
             proc.kill()
             proc.wait()
+        for stream in (proc.stdin, proc.stdout, proc.stderr):
+            if stream is not None:
+                stream.close()

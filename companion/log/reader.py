@@ -22,8 +22,12 @@ from zstandard import ZstdError
 
 from companion.errors import ConfigError
 
-# What a damaged chunk raises: mcap's own errors, struct's, zstd's and lz4's (RuntimeError).
-UNREADABLE = (McapError, struct.error, ValueError, EOFError, ZstdError, RuntimeError)
+# What a damaged chunk raises: mcap's own errors, struct's, zstd's and lz4's (RuntimeError),
+# and a damaged length field, which has the reader allocate or read absurd sizes.
+UNREADABLE = (
+    McapError, struct.error, ValueError, EOFError, ZstdError, RuntimeError, OverflowError,
+    MemoryError,
+)  # fmt: skip
 
 RAW_TOPICS = ("/mavlink/plant_to_companion", "/mavlink/companion_to_plant", "/mavlink/gcs")
 
@@ -151,6 +155,8 @@ def _chunk_messages(
         if offset > end:
             raise ValueError(f"a record of {length} bytes runs past the end of its chunk")
         if opcode == _MESSAGE:
+            if length < _MESSAGE_HEAD.size:
+                raise ValueError(f"a message record of {length} bytes is shorter than its fields")
             channel_id, _, log_ns, publish_ns = _MESSAGE_HEAD.unpack_from(records, body)
             if channel_id in channels:
                 yield channel_id, log_ns, publish_ns, records[body + _MESSAGE_HEAD.size : offset]

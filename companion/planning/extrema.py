@@ -71,37 +71,37 @@ def _pick(c: np.ndarray, tau: np.ndarray) -> Extrema:
 
 ENCLOSURE_PIECES = 4  # sub-intervals of [0, 1] for the Bernstein bounds
 ENCLOSURE_SAMPLES = 17  # Chebyshev-Lobatto points of [0, 1] at which the rows are evaluated
-ROUNDING_SAFETY = 4.0  # times the textbook bound n eps sum |a_j c_j| of a dot product
+ROUNDING_SAFETY = 8.0  # times n eps sum |c_j|: covers the maps', the products' and Horner's
 
 
 class Enclosure(NamedTuple):
-    """Per row, what the polynomial's range on [0, 1] is known to contain and to lie in:
-    the true minimum in [lower, reached_lo] and the true maximum in [reached_hi, upper]."""
+    """Per row: ``lower`` and ``upper`` bound every value of the polynomial on [0, 1] and
+    every value :func:`extrema` computes for it, rounding included; ``sampled_lo`` and
+    ``sampled_hi`` are its least and greatest value at :data:`ENCLOSURE_SAMPLES` points,
+    estimates of the extrema (no bound)."""
 
     lower: np.ndarray
-    reached_lo: np.ndarray
-    reached_hi: np.ndarray
+    sampled_lo: np.ndarray
+    sampled_hi: np.ndarray
     upper: np.ndarray
 
 
 def enclosure(coeffs: np.ndarray) -> Enclosure:
-    """Bounds of each row's range on [0, 1] without roots, rounding included (``coeffs``
-    (k, n), lowest power first). Outside: the least and greatest Bernstein coefficient on
-    each of :data:`ENCLOSURE_PIECES` sub-intervals (a polynomial lies between them).
-    Inside: the least and greatest value at :data:`ENCLOSURE_SAMPLES` points. Each is a
-    dot product with a fixed, non-negative map, so its rounding is at most ``n eps`` times
-    the same product in absolute values (the plans' PWM rows have coefficients of 1e10
-    for values of 0.03: this term, not the Bernstein bound, is what limits the bounds)."""
+    """Bounds of each row's range on [0, 1] without roots (``coeffs`` (k, n), lowest power
+    first): the least and greatest Bernstein coefficient on each of
+    :data:`ENCLOSURE_PIECES` sub-intervals (a polynomial lies between them), widened by
+    the rounding. Every map entry is in [0, 1] and made of sums and products of
+    non-negative numbers, so a computed Bernstein coefficient is within about
+    ``3 n eps sum |c_j|`` of the exact one, and a Horner value in :func:`extrema` within
+    ``2 n eps sum |c_j|`` of the true value; the widening is :data:`ROUNDING_SAFETY`
+    ``n eps sum |c_j|`` (the plans' PWM rows have coefficients of 1e10 for values of
+    0.03: this, not the Bernstein bound, is what limits the bounds)."""
     pieces, samples = _enclosure_maps(coeffs.shape[1])
-    size = np.abs(coeffs)
-    rounding = ROUNDING_SAFETY * coeffs.shape[1] * np.finfo(float).eps
-    bern, bern_err = coeffs @ pieces, rounding * (size @ pieces)
-    values, values_err = coeffs @ samples, rounding * (size @ samples)
+    slack = ROUNDING_SAFETY * coeffs.shape[1] * np.finfo(float).eps * np.abs(coeffs).sum(axis=1)
+    bern = coeffs @ pieces
+    values = coeffs @ samples
     return Enclosure(
-        (bern - bern_err).min(axis=1),
-        (values + values_err).min(axis=1),
-        (values - values_err).max(axis=1),
-        (bern + bern_err).max(axis=1),
+        bern.min(axis=1) - slack, values.min(axis=1), values.max(axis=1), bern.max(axis=1) + slack
     )
 
 

@@ -72,32 +72,38 @@ class _Bounds:
 
     def worst_of(self, rows: np.ndarray) -> tuple[float, int, float, Extrema | None]:
         """``worst(extrema(rows))``, bit for bit, with the exact extrema (an eigenvalue
-        problem per row, nearly all of a search's time) only for the rows that could hold
-        the worst excess: a bound whose excess cannot reach what a sample of the rows
-        already shows is not the largest (:func:`~companion.planning.extrema.enclosure`),
-        and a row with only such bounds is left out. Each row's extrema do not depend on
-        the others', so the rest give the same numbers and the same first largest excess.
-        The fourth item is every row's extrema when they were all computed, else None.
-        On the paper-lab decision 78 of 92 evaluations are left with one row of 12."""
+        problem per row, nearly all of a search's time) only for the rows that can hold
+        the worst excess. The rows whose bounds reach, by their samples, the largest
+        sampled excess are solved first; every other bound's excess is at most its
+        enclosure's (:func:`~companion.planning.extrema.enclosure`, which also bounds what
+        :func:`extrema` would compute for it), so if that is below the worst excess just
+        computed, its row cannot change the answer and is left out; if not, every row is
+        solved. Each row's extrema do not depend on the others', so the answer is the
+        same numbers and the same first largest excess. The fourth item is every row's
+        extrema when they were all computed, else None. On the paper-lab decision 78 of
+        92 evaluations solve one row of 12."""
         if rows.shape[1] < PRUNE_MIN_COEFFS:  # low degree: the roots cost little
             ext = extrema(rows)
             return (*self.worst(ext), ext)
         e = enclosure(rows)
         up = self.SIGN > 0
-        reach = np.where(up, e.upper[self.ROW], -e.lower[self.ROW])  # at most
-        shown = np.where(up, e.reached_hi[self.ROW], -e.reached_lo[self.ROW])  # at least
-        can = (reach - self.bound) / self.scale
-        floor = np.max((shown - self.bound) / self.scale)
+        can = (np.where(up, e.upper[self.ROW], -e.lower[self.ROW]) - self.bound) / self.scale
+        guess = np.where(up, e.sampled_hi[self.ROW], -e.sampled_lo[self.ROW])
+        guess = (guess - self.bound) / self.scale
         keep = np.zeros(rows.shape[0], bool)
-        keep[self.ROW[can >= floor]] = True
-        if keep.all() or not (np.isfinite(can).all() and np.isfinite(floor)):
+        keep[self.ROW[can >= np.max(guess)]] = True
+        if keep.all() or not (np.isfinite(can).all() and np.isfinite(guess).all()):
             ext = extrema(rows)
             return (*self.worst(ext), ext)
         kept = np.flatnonzero(keep)
         lo, hi = np.full(rows.shape[0], np.inf), np.full(rows.shape[0], -np.inf)
         lo_tau, hi_tau = np.zeros(rows.shape[0]), np.zeros(rows.shape[0])
         lo[kept], lo_tau[kept], hi[kept], hi_tau[kept] = extrema(rows[kept])
-        return (*self.worst(Extrema(lo, lo_tau, hi, hi_tau)), None)  # the others: never worst
+        value, j, tau = self.worst(Extrema(lo, lo_tau, hi, hi_tau))
+        if np.any(can[~keep[self.ROW]] >= value):  # a row left out might hold it: solve all
+            ext = extrema(rows)
+            return (*self.worst(ext), ext)
+        return value, j, tau, None
 
     def excess_at(self, rows: np.ndarray, j: int, tau: float) -> float:
         value = float(np.polynomial.polynomial.polyval(tau, rows[self.ROW[j]]))

@@ -13,6 +13,14 @@ T_MIN_S = 1e-3
 NEWTON_MAX_STEPS = 60  # then bisection has closed any bracket to ~1e-18 of its width
 
 
+def import_brentq() -> None:
+    """Import what the search may need now: a lockstep flight that never searches (most
+    do not) saves the 0.15 s, but in real time the first search after a fault or a
+    ground station's goal must not stall the control loop (or, on the search thread,
+    hold the GIL for it)."""
+    import scipy.optimize  # noqa: F401
+
+
 def smallest_feasible(
     violation: Callable[[float], float],
     guess_s: float,
@@ -36,7 +44,7 @@ def smallest_feasible(
     hi, g_hi = _first_feasible(violation, max(guess_s, T_MIN_S), t_max_s)
     if slope is not None:
         return _newton_edge(violation, slope, hi, g_hi, xtol_s)
-    from scipy.optimize import brentq  # here: scipy.optimize takes 0.15 s to import
+    from scipy.optimize import brentq  # here: 0.15 s to import (see import_brentq)
 
     lo, step = hi, GROWTH
     while violation(lo := lo / step) <= 0.0:

@@ -251,7 +251,8 @@ def test_a_listen_fd_that_is_no_bound_udp_socket_is_one_line() -> None:
     tcp = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
     unbound = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     try:
-        for fd, why in ((99, "not an open socket"), (tcp.fileno(), "not an IPv4 UDP socket"),
+        for fd, why in ((99, "not an open socket"), (-1, "not a file descriptor"),
+                        (tcp.fileno(), "not an IPv4 UDP socket"),
                         (unbound.fileno(), "not bound")):  # fmt: skip
             r = subprocess.run(
                 [sys.executable, "-m", "sitl", "--listen-fd", str(fd)],

@@ -131,3 +131,9 @@ def test_a_record_running_past_its_chunk_is_refused() -> None:
     records = struct.pack("<BQ", 5, 1000) + b"\0" * 40  # a message claiming 1000 bytes
     with pytest.raises(ValueError, match="runs past the end of its chunk"):
         list(_chunk_messages(records, {0}))
+
+
+def test_a_message_record_shorter_than_its_fields_is_refused() -> None:
+    records = struct.pack("<BQ", 5, 10) + b"\0" * 10 + struct.pack("<BQ", 5, 22) + b"\0" * 22
+    with pytest.raises(ValueError, match="shorter than its fields"):
+        list(_chunk_messages(records, {0}))

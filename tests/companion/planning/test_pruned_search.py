@@ -13,7 +13,7 @@ import pytest
 
 import companion.planning.planner as planner
 from companion.model import ModelParams
-from companion.planning.extrema import ENCLOSURE_SAMPLES, enclosure, extrema
+from companion.planning.extrema import enclosure, extrema
 from companion.planning.quadrotor import Limits, reserve_share, signal_rows
 from companion.planning.stop import stop_coeffs
 
@@ -49,27 +49,46 @@ def _exact_values(row: np.ndarray, taus: list[Fraction]) -> list[Fraction]:
     return values
 
 
-def _samples() -> np.ndarray:
-    return 0.5 - 0.5 * np.cos(np.linspace(0.0, np.pi, ENCLOSURE_SAMPLES))
-
-
-def test_the_enclosure_contains_the_true_range_of_ill_conditioned_rows() -> None:
+def test_the_enclosure_bounds_the_true_range_and_what_extrema_computes() -> None:
     rng = np.random.default_rng(7)
     checked = 0
     for _ in range(6):
         rows, _ = _stop_rows(rng, POST)
-        e = enclosure(rows)
+        e, ext = enclosure(rows), extrema(rows)
         for i in range(rows.shape[0]):
             dense = _exact_values(rows[i], [Fraction(k, 400) for k in range(401)])
-            # The whole range lies in [lower, upper] ...
             assert Fraction(float(e.lower[i])) <= min(dense)
             assert max(dense) <= Fraction(float(e.upper[i]))
-            # ... and the range reaches reached_lo and reached_hi (at the sample points).
-            at = _exact_values(rows[i], [Fraction(float(t)) for t in _samples()])
-            assert min(at) <= Fraction(float(e.reached_lo[i]))
-            assert Fraction(float(e.reached_hi[i])) <= max(at)
+            assert e.lower[i] <= ext.min_value[i] and ext.max_value[i] <= e.upper[i]
             checked += 1
     assert checked == 6 * 6
+
+
+def test_a_row_whose_extremum_extrema_misses_is_not_left_out() -> None:
+    """A degree-35 row (a stop's yaw pair) whose interior minimum at tau 0.93 the roots
+    miss: its samples show more than its computed extrema. A constant row whose excess
+    lies in between holds the worst excess of the full computation; the shortcut must
+    not leave it out on the samples' word (found by review)."""
+    limits = replace(POST, yaw_shift_max=0.001, grace_s=0.2)
+    bounds = planner._Bounds(P, limits)
+    rng = np.random.default_rng(1)
+    for _ in range(37):
+        stop_rows, _ = _stop_rows(rng, limits)
+    rows = np.zeros((12, stop_rows.shape[1]))
+    for r in range(12):  # constants in the middle of their ranges
+        js = np.flatnonzero(r == bounds.ROW)
+        hi = min(bounds.bound[j] for j in js if bounds.SIGN[j] > 0)
+        lo = max(-bounds.bound[j] for j in js if bounds.SIGN[j] < 0)
+        rows[r, 0] = 0.5 * (hi + lo)
+    rows[0] = -stop_rows[8]
+    rows[0, 0] += bounds.bound[0] + 0.06524 - 0.0001  # its maximum just under motor 1's bound
+    computed = (extrema(rows).max_value[0] - bounds.bound[0]) / bounds.scale[0]
+    sampled = (enclosure(rows).sampled_hi[0] - bounds.bound[0]) / bounds.scale[0]
+    assert sampled > computed  # the roots miss the extremum the samples see
+    rows[1, 0] = bounds.bound[1] + 0.5 * (computed + sampled) * bounds.scale[1]
+    full = bounds.worst(extrema(rows))
+    assert full[1] == 1  # the constant row holds the full computation's worst excess
+    assert bounds.worst_of(rows)[:3] == full
 
 
 @pytest.mark.parametrize(
