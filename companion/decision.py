@@ -26,11 +26,11 @@ from companion.control import FeedbackForecast
 from companion.errors import InfeasibleError
 from companion.model import ModelParams
 from companion.planning.certificate import Certificate, FeedbackCheck, certify
+from companion.planning.extrema import affine_map
 from companion.planning.planner import Plan, plan_from_state, plan_rest_to_rest
 from companion.planning.quadrotor import (
     YAW_PAIRS,
     Limits,
-    affine_map,
     feedforward_wrench,
     pair_bounds,
     pair_name,

@@ -113,17 +113,24 @@ def _enclosure_maps(n: int) -> tuple[np.ndarray, np.ndarray]:
     to_bernstein = np.array(
         [[comb(k, j) / comb(d, j) if j <= k else 0.0 for j in range(n)] for k in range(n)]
     )
-    edges = np.linspace(0.0, 1.0, ENCLOSURE_PIECES + 1)
-    maps = []
-    for a, b in pairwise(edges.tolist()):
-        # q(s) = p(a + (b - a) s): coefficient j of q from coefficient k of p
-        shift = np.array(
-            [[comb(k, j) * a ** (k - j) * (b - a) ** j if j <= k else 0.0 for k in range(n)]
-             for j in range(n)]
-        )  # fmt: skip
-        maps.append((to_bernstein @ shift).T)
+    edges = np.linspace(0.0, 1.0, ENCLOSURE_PIECES + 1).tolist()
+    maps = [affine_map(n, a, b) @ to_bernstein.T for a, b in pairwise(edges)]
     tau = 0.5 - 0.5 * np.cos(np.linspace(0.0, np.pi, ENCLOSURE_SAMPLES))
     return np.hstack(maps), tau[None, :] ** np.arange(n)[:, None]
+
+
+def affine_map(n: int, tau0: float, tau1: float = 1.0) -> np.ndarray:
+    """(n, n) map of coefficients of q(tau) to those of q(tau0 + (tau1 - tau0) s):
+    ``M[k, j] = C(k, j) tau0^(k-j) (tau1 - tau0)^j``."""
+    k = np.arange(n)[:, None]
+    j = np.arange(n)[None, :]
+    binom = np.where(j <= k, _binomials(n), 0.0)
+    return binom * np.power(tau0, np.maximum(k - j, 0)) * np.power(tau1 - tau0, j)
+
+
+@cache
+def _binomials(n: int) -> np.ndarray:
+    return np.array([[comb(k, j) for j in range(n)] for k in range(n)], dtype=float)
 
 
 def extrema_reference(coeffs: np.ndarray) -> Extrema:

@@ -8,13 +8,14 @@ from __future__ import annotations
 
 from dataclasses import dataclass, replace
 from functools import cache
-from math import comb, sqrt
+from math import sqrt
 
 import numpy as np
 from numpy.polynomial import polynomial as P
 
 from companion.errors import InfeasibleError
 from companion.model import ModelParams
+from companion.planning.extrema import affine_map
 from companion.planning.flat_lti import FlatLTI
 from companion.planning.profile import A1_COEFFS, derivative_factors
 from companion.state import (
@@ -348,20 +349,6 @@ def row_graces(limits: Limits, duration_s: float, n_rows: int) -> np.ndarray:
 
 def _grace_tau(grace_s: float, duration_s: float) -> float:
     return min(grace_s / duration_s, GRACE_MAX_TAU) if duration_s > 0.0 else 0.0
-
-
-def affine_map(n: int, tau0: float) -> np.ndarray:
-    """(n, n) map of coefficients of q(tau) to those of q(tau0 + (1 - tau0) s):
-    ``M[k, j] = C(k, j) tau0^(k-j) (1 - tau0)^j``."""
-    k = np.arange(n)[:, None]
-    j = np.arange(n)[None, :]
-    binom = np.where(j <= k, _binomials(n), 0.0)
-    return binom * np.power(tau0, np.maximum(k - j, 0)) * np.power(1.0 - tau0, j)
-
-
-@cache
-def _binomials(n: int) -> np.ndarray:
-    return np.array([[comb(k, j) for j in range(n)] for k in range(n)], dtype=float)
 
 
 def _secant(s2: np.ndarray) -> np.ndarray:
