@@ -2,7 +2,9 @@
 
 :func:`extrema` handles a batch in one eigenvalue call (the roots of each derivative are
 the eigenvalues of its companion matrix); :func:`extrema_reference` is the
-straightforward row-by-row version it is tested against.
+straightforward row-by-row version it is tested against. :func:`enclosure` bounds each
+row's range without roots (Bernstein coefficients), :func:`affine_map` re-expresses a
+polynomial on a sub-interval.
 """
 
 from __future__ import annotations

@@ -80,8 +80,8 @@ class _Bounds:
         computed, its row cannot change the answer and is left out; if not, every row is
         solved. Each row's extrema do not depend on the others', so the answer is the
         same numbers and the same first largest excess. The fourth item is every row's
-        extrema when they were all computed, else None. On the paper-lab decision 78 of
-        92 evaluations solve one row of 12."""
+        extrema when they were all computed, else None. On the paper-lab decision 66 of
+        136 evaluations solve one row of 12."""
         if rows.shape[1] < PRUNE_MIN_COEFFS:  # low degree: the roots cost little
             ext = extrema(rows)
             return (*self.worst(ext), ext)
