@@ -27,6 +27,14 @@ MARKS = {
     "plan": ("plan", "tab:gray"),
     "crash": ("crash: motors cut", "k"),
 }
+# The title's key to the vertical marks, for the marks a figure has, in this order.
+MARK_KEY = {
+    "fault": "red dashed: fault",
+    "fault_detected": "orange: detected",
+    "fault_diagnosed": "red dotted: diagnosed",
+    "replan": "purple: re-plan",
+    "crash": "black: crash, motors cut",
+}
 
 
 SERIES_TOPICS = (
@@ -107,8 +115,9 @@ def import_pyplot() -> Any:
 
 
 def report(log: str | Path, out_dir: str | Path) -> dict[str, Any]:
-    """Draw the figure and write the summary; returns what was written and, per panel,
-    each drawn line's label, number of points and range (what the figure shows)."""
+    """Draw the figure and write the summary; returns what was written, the title's key to
+    the vertical marks and, per panel, each drawn line's label, number of points and range
+    (what the figure shows)."""
     plt = import_pyplot()
 
     log, out = Path(log), Path(out_dir)
@@ -123,13 +132,9 @@ def report(log: str | Path, out_dir: str | Path) -> dict[str, Any]:
     _draw_state(axes[:3], s, _theta_bound_deg(scenario))
     _draw_pwm(axes[3], s["ctrl"], scenario_mod.parse(scenario).model.pwm_max_norm)
     _draw_loss(axes[4], s["fdd"], s["truth"])
-    _mark_events(axes, s)
+    key = _mark_events(axes, s)
     mode = meta.get("versions", {}).get("mode", "?")
-    fig.suptitle(
-        f"{scenario.get('name', log.stem)} - {mode}\nred dashed: fault; orange: detected; "
-        "red dotted: diagnosed; purple: re-plan; black: crash, motors cut",
-        fontsize=10,
-    )
+    fig.suptitle(f"{scenario.get('name', log.stem)} - {mode}\n{key}", fontsize=10)
     fig.subplots_adjust(**LAYOUT)
     png = out / f"{log.stem}.png"
     fig.savefig(png, dpi=FIGURE_DPI)
@@ -142,6 +147,7 @@ def report(log: str | Path, out_dir: str | Path) -> dict[str, Any]:
         "png": str(png),
         "summary": str(summary_path),
         "panels": drawn,
+        "key": key,
         "steps": s["steps"],
         "finite": s["finite"],
     }
@@ -204,8 +210,9 @@ def _draw_loss(ax: Any, fd: np.ndarray, truth: dict[int, list[tuple[float, float
     ax.set_xlabel("simulation time [s]")
 
 
-def _mark_events(axes: Any, s: dict[str, Any]) -> None:
-    """Titles, the fault's onset and the companion's decisions on every panel."""
+def _mark_events(axes: Any, s: dict[str, Any]) -> str:
+    """Titles, the fault's onset and the companion's decisions on every panel; returns the
+    key to the marks drawn ("no fault" if none)."""
     onsets = [t for series in s["truth"].values() for t, w in series if w > 1e-6][:1]
     for ax, title in zip(axes, PANELS, strict=True):
         ax.set_title(title, loc="left", fontsize=10)
@@ -218,6 +225,9 @@ def _mark_events(axes: Any, s: dict[str, Any]) -> None:
                 )
         ax.grid(alpha=0.3)
         ax.legend(fontsize=7, loc="best", ncol=3)
+    drawn = {"fault"} if onsets else set()
+    drawn |= {d["kind"] for d in s["decisions"]}
+    return "; ".join(text for kind, text in MARK_KEY.items() if kind in drawn) or "no fault"
 
 
 def _lines(ax: Any) -> dict[str, list[float]]:

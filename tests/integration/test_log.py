@@ -224,6 +224,10 @@ def test_report_draws_the_papers_panels(sitl_factory: Any, tmp_path: Path) -> No
     assert marks["_fault_detected"][3] == pytest.approx(r["detected_at_s"], abs=1e-9)
     assert marks["_fault_diagnosed"][3] == pytest.approx(r["diagnosed_at_s"], abs=1e-9)
     assert "_replan" in marks
+    # The title's key names the marks drawn, and only those (no crash in this flight).
+    assert (
+        info["key"] == "red dashed: fault; orange: detected; red dotted: diagnosed; purple: re-plan"
+    )
     img = matplotlib.image.imread(info["png"])
     assert img.shape[0] > 1000 and img.shape[1] > 700  # five stacked panels
     assert json.loads(Path(info["summary"]).read_text())["diagnosed_motor"] == 2
