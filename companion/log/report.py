@@ -20,21 +20,15 @@ FIGURE_DPI = 90
 # the report's time for a short flight.
 LAYOUT = {"left": 0.11, "right": 0.983, "bottom": 0.045, "top": 0.935, "hspace": 0.21}
 PANELS = ("Height", "Pitch", "Position north", "Motor PWM", "Loss of effectiveness")
+# The decisions drawn as vertical marks: their colour and their words in the title's key
+# (which lists the marks a figure has, the fault's onset first, in this order).
 MARKS = {
-    "fault_detected": ("detected", "tab:orange"),
-    "fault_diagnosed": ("diagnosed", "tab:red"),
-    "replan": ("re-plan", "tab:purple"),
-    "plan": ("plan", "tab:gray"),
-    "crash": ("crash: motors cut", "k"),
+    "fault_detected": ("tab:orange", "orange: detected"),
+    "fault_diagnosed": ("tab:red", "red dotted: diagnosed"),
+    "replan": ("tab:purple", "purple: re-plan"),
+    "crash": ("k", "black: crash, motors cut"),
 }
-# The title's key to the vertical marks, for the marks a figure has, in this order.
-MARK_KEY = {
-    "fault": "red dashed: fault",
-    "fault_detected": "orange: detected",
-    "fault_diagnosed": "red dotted: diagnosed",
-    "replan": "purple: re-plan",
-    "crash": "black: crash, motors cut",
-}
+FAULT_KEY = "red dashed: fault"
 
 
 SERIES_TOPICS = (
@@ -219,15 +213,15 @@ def _mark_events(axes: Any, s: dict[str, Any]) -> str:
         for t in onsets:
             ax.axvline(t, color="tab:red", ls="--", lw=0.8, label="_fault")
         for d in s["decisions"]:
-            if d["kind"] in MARKS and d["kind"] != "plan":
+            if d["kind"] in MARKS:
                 ax.axvline(
-                    d["t_s"], color=MARKS[d["kind"]][1], ls=":", lw=1.0, label=f"_{d['kind']}"
+                    d["t_s"], color=MARKS[d["kind"]][0], ls=":", lw=1.0, label=f"_{d['kind']}"
                 )
         ax.grid(alpha=0.3)
         ax.legend(fontsize=7, loc="best", ncol=3)
-    drawn = {"fault"} if onsets else set()
-    drawn |= {d["kind"] for d in s["decisions"]}
-    return "; ".join(text for kind, text in MARK_KEY.items() if kind in drawn) or "no fault"
+    kinds = {d["kind"] for d in s["decisions"]}
+    key = [FAULT_KEY] * bool(onsets) + [text for k, (_, text) in MARKS.items() if k in kinds]
+    return "; ".join(key) or "no fault"
 
 
 def _lines(ax: Any) -> dict[str, list[float]]:
