@@ -1,5 +1,3 @@
-import sys
+from sitl.cli import entry
 
-from sitl.cli import main
-
-sys.exit(main())
+entry()

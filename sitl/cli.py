@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
 import dataclasses
 import os
 import sys
@@ -144,6 +145,7 @@ def main(argv: list[str] | None = None) -> int:
     try:
         run(endpoint, link, stop)
     finally:
+        stop.close()
         link.close()
         print(
             f"qball-sitl: stopped after {endpoint.steps} steps (t={endpoint.plant.t_s:.3f} s); "
@@ -154,5 +156,15 @@ def main(argv: list[str] | None = None) -> int:
     return 0
 
 
+def entry() -> None:
+    """The console script: :func:`main`, then out without the interpreter's teardown
+    (everything is closed by then; 0.02 s that ``qball-ftc run`` waits for per flight)."""
+    code = main()
+    for stream in (sys.stdout, sys.stderr):
+        with contextlib.suppress(OSError, ValueError):
+            stream.flush()
+    os._exit(code)
+
+
 if __name__ == "__main__":
-    sys.exit(main())
+    entry()

@@ -73,11 +73,15 @@ class UdpServer:
         host, port = self.sock.getsockname()
         return host, port
 
-    def recv(self, timeout_s: float) -> list[tuple[bytes, tuple[str, int]]]:
-        """Wait up to ``timeout_s`` for traffic, then drain every queued datagram."""
-        ready, _, _ = select.select([self.sock], [], [], max(timeout_s, 0.0))
+    def recv(
+        self, timeout_s: float, wake: socket.socket | None = None
+    ) -> list[tuple[bytes, tuple[str, int]]]:
+        """Wait up to ``timeout_s`` for traffic (or for ``wake`` to become readable: a
+        signal), then drain every queued datagram."""
+        watched = [self.sock] if wake is None else [self.sock, wake]
+        ready, _, _ = select.select(watched, [], [], max(timeout_s, 0.0))
         out: list[tuple[bytes, tuple[str, int]]] = []
-        if not ready:
+        if self.sock not in ready:
             return out
         while True:
             try:

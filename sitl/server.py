@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import signal
+import socket
 import time
 from types import FrameType
 
@@ -14,14 +15,33 @@ SPIN_S = 0.0003  # sleep to the deadline minus this, then spin: halves lateness 
 
 
 class Stop:
-    """Set by SIGINT/SIGTERM so the loop ends cleanly and reports."""
+    """Set by SIGINT/SIGTERM so the loop ends cleanly and reports.
+
+    A signal also wakes the loop's wait (``wake``, the signal module's wakeup socket):
+    Python retries an interrupted ``select`` to its timeout, so without it a lockstep
+    plant told to stop idled up to :data:`HOUSEKEEPING_PERIOD_S` more (``qball-ftc run``
+    waits for it after every flight)."""
 
     def __init__(self) -> None:
         self.requested = False
+        self.wake: socket.socket | None = None
 
     def install(self) -> None:
         signal.signal(signal.SIGINT, self._handle)
         signal.signal(signal.SIGTERM, self._handle)
+        self.wake, notify = socket.socketpair()
+        self.wake.setblocking(False)
+        notify.setblocking(False)
+        self._notify = notify  # kept open: the signal module writes to it
+        signal.set_wakeup_fd(notify.fileno(), warn_on_full_buffer=False)
+
+    def close(self) -> None:
+        """Stop waking on signals and close the wakeup socket (the handlers stay)."""
+        if self.wake is not None:
+            signal.set_wakeup_fd(-1)
+            self.wake.close()
+            self._notify.close()
+            self.wake = None
 
     def _handle(self, signum: int, frame: FrameType | None) -> None:
         self.requested = True
@@ -43,7 +63,7 @@ def run(endpoint: PlantEndpoint, link: UdpServer, stop: Stop) -> None:
 def _run_lockstep(endpoint: PlantEndpoint, link: UdpServer, stop: Stop) -> None:
     next_house = 0.0
     while not stop.requested:
-        for data, addr in link.recv(HOUSEKEEPING_PERIOD_S):
+        for data, addr in link.recv(HOUSEKEEPING_PERIOD_S, stop.wake):
             _send_all(link, endpoint.on_datagram(data, addr, time.monotonic()))
         now = time.monotonic()
         if now >= next_house:
@@ -57,7 +77,7 @@ def _run_realtime(endpoint: PlantEndpoint, link: UdpServer, stop: Stop) -> None:
     while not stop.requested:
         while True:
             now = time.monotonic()
-            for data, addr in link.recv(deadline - now - SPIN_S):
+            for data, addr in link.recv(deadline - now - SPIN_S, stop.wake):
                 _send_all(link, endpoint.on_datagram(data, addr, time.monotonic()))
             if time.monotonic() >= deadline - SPIN_S:
                 break

@@ -14,8 +14,6 @@ import argparse
 from pathlib import Path
 from typing import Any
 
-from tqdm import tqdm
-
 from companion.errors import ConfigError
 from companion.flights import campaign as campaign_mod
 from companion.flights import campaign_report, execute, results
@@ -82,6 +80,8 @@ def _campaign(args: argparse.Namespace) -> int:
     if client is None and workers > max(len(loop_cpus()), 1):
         print(f"note: {workers} workers on {max(len(loop_cpus()), 1)} CPUs share them, unpinned")
     by_id = {r.run_id: r for r in runs}
+    from tqdm import tqdm
+
     bar = tqdm(total=len(todo), unit="run", desc="campaign", disable=args.quiet or None)
     failed = 0
 

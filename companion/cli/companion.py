@@ -22,6 +22,7 @@ from companion import __version__
 from companion import scenario as scenario_mod
 from companion.cli.args import Parser, join_negative_values
 from companion.cli.design_cache import cached_design
+from companion.cli.leave import run_and_leave
 from companion.core import CompanionCore, StepOutput
 from companion.errors import ConfigError
 from companion.link.codec import load_signing_key
@@ -218,5 +219,10 @@ def _install_stop(session: Session) -> None:
     signal.signal(signal.SIGTERM, handle)
 
 
+def entry() -> None:
+    """The console script: :func:`main`, then out without the teardown."""
+    run_and_leave(main)
+
+
 if __name__ == "__main__":
-    sys.exit(main())
+    entry()

@@ -6,9 +6,6 @@ import argparse
 import json
 from typing import Any
 
-from companion.log.reader import export_tlog, recover
-from companion.log.report import report
-
 
 def add_parsers(sub: Any) -> None:
     p = sub.add_parser(
@@ -69,17 +66,23 @@ def _replay(args: argparse.Namespace) -> int:
 
 
 def _report(args: argparse.Namespace) -> int:
+    from companion.log.report import report  # matplotlib: only to draw
+
     info = report(args.log, args.out)
     print(json.dumps(info, indent=2))
     return 0
 
 
 def _export(args: argparse.Namespace) -> int:
+    from companion.log.reader import export_tlog
+
     print(f"{export_tlog(args.log, args.out)} frames written to {args.out}")
     return 0
 
 
 def _recover(args: argparse.Namespace) -> int:
+    from companion.log.reader import recover
+
     r = recover(args.broken, args.fixed)
     state = "complete" if r.complete else "truncated"
     print(

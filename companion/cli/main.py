@@ -7,6 +7,7 @@ import sys
 
 from companion.cli import bench, campaign, log, plan, run
 from companion.cli.args import Parser, join_negative_values
+from companion.cli.leave import run_and_leave
 from companion.errors import ConfigError, InfeasibleError
 
 
@@ -38,5 +39,10 @@ def main(argv: list[str] | None = None) -> int:
         return 130
 
 
+def entry() -> None:
+    """The console script: :func:`main`, then out without the teardown."""
+    run_and_leave(main)
+
+
 if __name__ == "__main__":
-    sys.exit(main())
+    entry()

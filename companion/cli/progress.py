@@ -15,7 +15,8 @@ from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from typing import TextIO
 
-from tqdm import tqdm
+# tqdm is imported where a bar or a line is written: ``qball-ftc run`` imports this module
+# before its first flight starts, and tqdm's 0.04 s would delay it.
 
 PROGRESS_LINE = re.compile(r"t=\s*([-\d.]+)/([\d.]+) s")
 DONE_LINE = "qball-companion: done:"
@@ -32,6 +33,8 @@ class FlightBars:
 
     def write(self, text: str) -> None:
         """Print ``text`` (stdout) above the bars of the flights still flying."""
+        from tqdm import tqdm
+
         with self._lock:
             tqdm.write(text)
 
@@ -41,6 +44,8 @@ class FlightBars:
     ) -> Iterator[Callable[[str], None]]:
         """A bar for one flight; yields the function that takes each line the companion
         prints."""
+        from tqdm import tqdm
+
         bar = tqdm(
             total=round(duration_s, 3),
             desc=f"{label:<11}",

@@ -11,6 +11,7 @@ import argparse
 import contextlib
 import json
 import math
+import os
 import queue
 import re
 import threading
@@ -23,7 +24,6 @@ from companion import scenario as scenario_mod
 from companion.cli.progress import FlightBars
 from companion.errors import ConfigError
 from companion.flights.process import fly_mode, loop_cpus
-from companion.log.report import import_pyplot, report
 
 DEMO_SCENARIOS = ("paper-fig8", "saturating", "paper-lab")
 
@@ -122,7 +122,7 @@ def fly_all(
         except OSError as exc:
             raise ConfigError(f"--out {job.out}: cannot create ({exc.strerror})") from None
     # The figures need pyplot once a flight is down: import it while the first one flies.
-    threading.Thread(target=import_pyplot, name="import-pyplot", daemon=True).start()
+    threading.Thread(target=_import_pyplot_meanwhile, name="import-pyplot", daemon=True).start()
     flights = [(job, mode) for job in jobs for mode in job.modes]
     side_by_side = len(cpus) > 1 and len(flights) > 1 and not realtime
 
@@ -171,6 +171,26 @@ def fly_all(
             if created[job.out] and job.out.exists() and not any(job.out.iterdir()):
                 job.out.rmdir()
     return 0 if ok else 1
+
+
+def _import_pyplot_meanwhile() -> None:
+    """Import the report and pyplot on this thread at the lowest priority: on Linux a
+    thread has its own nice value, so the children's start-up (the companion's imports
+    and design, on the critical path) gets the CPUs first and the import fills the gaps.
+    (The report is imported here, not with this module, for the same reason: its mcap
+    reader and tqdm would otherwise be imported before the first flight starts.)"""
+    with contextlib.suppress(OSError, AttributeError):  # not Linux: at normal priority
+        os.setpriority(os.PRIO_PROCESS, threading.get_native_id(), 19)
+    from companion.log.report import import_pyplot
+
+    import_pyplot()
+
+
+def report(log: Path, out: Path) -> None:
+    """The flight's figure and summary (:func:`companion.log.report.report`)."""
+    from companion.log.report import report as draw
+
+    draw(log, out)
 
 
 def _fmt(v: Any, spec: str) -> str:

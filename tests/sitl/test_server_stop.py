@@ -1,0 +1,55 @@
+"""A stop signal wakes the plant's wait at once (``qball-ftc run`` waits for the plant)."""
+
+from __future__ import annotations
+
+import os
+import signal
+import time
+from collections.abc import Iterator
+
+import pytest
+
+from sitl.link import UdpServer
+from sitl.server import Stop
+
+
+@pytest.fixture
+def stop() -> Iterator[Stop]:
+    handlers = {s: signal.getsignal(s) for s in (signal.SIGINT, signal.SIGTERM)}
+    stop = Stop()
+    stop.install()
+    try:
+        yield stop
+    finally:
+        stop.close()
+        for s, h in handlers.items():
+            signal.signal(s, h)
+
+
+def test_sigterm_ends_a_long_wait_for_traffic(stop: Stop) -> None:
+    link = UdpServer.bind("127.0.0.1", 0)
+    try:
+        t0 = time.monotonic()
+        os.kill(os.getpid(), signal.SIGTERM)
+        got = link.recv(30.0, stop.wake)  # without the wake: select is retried for 30 s
+        waited_s = time.monotonic() - t0
+    finally:
+        link.close()
+    assert stop.requested
+    assert got == []
+    assert waited_s < 10.0  # generous: the point is that it did not wait the 30 s out
+
+
+def test_traffic_is_still_received_beside_the_wake(stop: Stop) -> None:
+    import socket
+
+    link = UdpServer.bind("127.0.0.1", 0)
+    peer = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    try:
+        peer.sendto(b"frame", link.address)
+        got = link.recv(5.0, stop.wake)
+    finally:
+        peer.close()
+        link.close()
+    assert [data for data, _ in got] == [b"frame"]
+    assert not stop.requested
