@@ -106,6 +106,7 @@ def one(case: tuple[str, str, Any, int, float, float | None, float | None]) -> d
     goal = np.array([GOAL[0], -GOAL[1], -GOAL[2]])
     sat_after = 0.0
     yaw_given_up = 0.0
+    thrust_given_up = 0.0
     yaw_peak = 0.0
     last_far = 0.0
     final: list[float] = []
@@ -113,7 +114,7 @@ def one(case: tuple[str, str, Any, int, float, float | None, float | None]) -> d
     replans: list[str] = []
 
     def on_step(out: Any, x: np.ndarray, t: float) -> None:
-        nonlocal sat_after, yaw_given_up, yaw_peak, last_far
+        nonlocal sat_after, yaw_given_up, thrust_given_up, yaw_peak, last_far
         replans.extend(e.text for e in out.events if e.kind.value in ("replan", "continue"))
         if out.gamma_hat is not None and not t_r:
             t_r.append(t)
@@ -121,6 +122,7 @@ def one(case: tuple[str, str, Any, int, float, float | None, float | None]) -> d
         if t_r and t >= t_r[0] + AFTER_TR_S:
             sat_after += 0.005 * at_limit
             yaw_given_up += 0.005 * (abs(out.yaw_shift) > SHIFT_TOL)
+            thrust_given_up += 0.005 * (out.thrust_shift > 0.0)
         if t_r:
             yaw_peak = max(yaw_peak, abs(float(np.degrees(x[IPS]))))
         err = float(np.linalg.norm(x[POSITION] - goal))
@@ -143,6 +145,7 @@ def one(case: tuple[str, str, Any, int, float, float | None, float | None]) -> d
         "t_r_s": t_r[0] if t_r else None,
         "saturated_after_tr_s": sat_after,
         "yaw_given_up_after_tr_s": yaw_given_up,
+        "thrust_given_up_after_tr_s": thrust_given_up,
         "yaw_peak_after_tr_deg": yaw_peak,
         "goal_reached": reached,
         "mission_time_s": last_far - START_AT_S if reached else None,
@@ -257,7 +260,7 @@ def table(rows: list[dict[str, Any]]) -> str:
     lines = [
         f"{'vehicle':<24} {'mode':<28} {'flights':>7} {'goal':>5} {'sat>tr+0.2':>10} "
         f"{'sat s (sum)':>11} {'mission s (median)':>18} {'direct':>6} {'paper':>5} "
-        f"{'yaw given up s':>14} {'yaw peak deg (med/max)':>22}"
+        f"{'yaw given up s':>14} {'yaw peak deg (med/max)':>22} {'thrust given up s':>17}"
     ]
     for v in VEHICLES:
         for m in MODES:
@@ -274,7 +277,8 @@ def table(rows: list[dict[str, Any]]) -> str:
                 f"{float(np.median(times)) if times else float('nan'):>18.2f} "
                 f"{direct:>6} {paper:>5} "
                 f"{sum(r['yaw_given_up_after_tr_s'] for r in sel):>14.2f} "
-                f"{float(np.median(yaw)):>14.1f} / {max(yaw):>5.1f}"
+                f"{float(np.median(yaw)):>14.1f} / {max(yaw):>5.1f} "
+                f"{sum(r.get('thrust_given_up_after_tr_s', 0.0) for r in sel):>17.2f}"
             )
     return "\n".join(lines)
 

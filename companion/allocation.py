@@ -7,8 +7,15 @@ command would leave ``[0, ceiling]``, the allocation shifts the nominal PWM alon
 direction by the least amount that brings all four inside, so the vehicle keeps its
 thrust and attitude and gives up yaw torque instead: the yaw drifts while the damaged
 motor has no room, and the LQR's yaw correction comes back with whatever room there is
-left. If no shift fits (the thrust or a torque alone asks too much), the shift that
-leaves the smallest excess is taken and the saturation clips the rest.
+left. If no shift fits (the thrust or a torque alone asks too much) or the yaw limit
+allows too little (:func:`shift_window`), the shift that leaves the smallest excess is
+taken and then thrust is given up: the four are lowered together, along the collective
+direction ``(1, 1, 1, 1)`` that changes thrust alone, by what is left above the ceiling.
+The vehicle keeps its attitude torques and sinks a little, where clipping the damaged
+motor would give up thrust and pitch or roll torque at once (and roll it away from the
+weak motor, which is how the 40 % losses of the re-planning sweep fell out of the sky
+or missed their goals; docs/REPLANNING.md). Yaw first, thrust next, the attitude never:
+the order multirotor mixers desaturate in.
 
 Pure: the core calls :func:`allocate` every period from t_r on in ``ftc+replan`` with
 ``allocation = "yaw-last"``; the planner's yaw-free bounds (``Limits.yaw_free``) are
@@ -26,10 +33,11 @@ YAW_DIRECTION = np.array([1.0, 1.0, -1.0, -1.0])  # (37): u_psi = K K_psi (u1 + 
 
 @dataclass(frozen=True)
 class Allocation:
-    """The nominal PWM after the shift (effective, before ``/ γ̂``) and the shift taken."""
+    """The nominal PWM after the shifts (effective, before ``/ γ̂``) and the shifts taken."""
 
     pwm_nom: np.ndarray
     yaw_shift: float  # along YAW_DIRECTION, effective PWM; 0 when the commands fit as they are
+    thrust_shift: float = 0.0  # taken off each motor (effective PWM, >= 0): thrust given up
 
 
 HEADROOM_SHARE = 0.03  # of the range, kept below the limit while yaw has room
@@ -52,7 +60,8 @@ def allocate(
 ) -> Allocation:
     """Shift ``pwm_nom`` (effective PWM per motor) along the yaw direction so that every
     command ``pwm_nom_i / γ̂_i`` is in ``[0, top]``, by the least shift that does it, and
-    within ``[shift_lo, shift_hi]`` (:func:`shift_window`)."""
+    within ``[shift_lo, shift_hi]`` (:func:`shift_window`); then lower all four by what
+    still exceeds ``γ̂_i top`` (a command left below 0 is clipped there, as before)."""
     u = np.asarray(pwm_nom, float)
     u1, u2, u3, u4 = u.tolist()
     g1, g2, g3, g4 = np.asarray(gamma_hat, float).tolist()
@@ -64,25 +73,36 @@ def allocate(
         return Allocation(u, 0.0)
     c = min(max(0.0, c_lo), c_hi) if c_lo <= c_hi else 0.5 * (c_lo + c_hi)
     c = min(max(c, shift_lo), shift_hi)
-    return Allocation(np.array([u1 + c, u2 + c, u3 - c, u4 - c]), c)
+    v1, v2, v3, v4 = u1 + c, u2 + c, u3 - c, u4 - c
+    over = max(v1 - g1 * top, v2 - g2 * top, v3 - g3 * top, v4 - g4 * top, 0.0)
+    return Allocation(np.array([v1 - over, v2 - over, v3 - over, v4 - over]), c, over)
 
 
 def shift_window(
-    psi_rad: float, psi_rate_radps: float, limit_rad: float, pwm_nom: np.ndarray
+    psi_rad: float,
+    psi_rate_radps: float,
+    limit_rad: float,
+    pwm_nom: np.ndarray,
+    allowance: float = 0.0,
 ) -> tuple[float, float]:
     """The shifts the allocation may take for the command ``pwm_nom`` (effective PWM).
 
     Within ``limit_rad`` (and turning slower than one ``limit_rad`` per second) any. Beyond
-    it, a shift may give up the yaw torque the command asks for, down to none, but not
-    reverse it: the vehicle stops turning further out. A negative shift gives up positive
-    yaw torque (it turns the vehicle towards negative yaw), so past the negative limit no
-    shift goes below the one that leaves the command no yaw torque, and past the positive
-    limit none above it; if the command itself turns the vehicle further out, no shift at
-    all, and the motors saturate as with (33).
+    it, a shift may give up the yaw torque the command asks for, down to none, and turn
+    the vehicle further out by at most ``allowance`` (the shift the post-fault plans count
+    on, ``Limits.yaw_shift_max``: without it a plan flown past the yaw limit could not be
+    delivered, and the damaged motor saturated); turning faster than the limit, not at all:
+    the vehicle stops turning further out. A negative shift gives up positive yaw torque
+    (it turns the vehicle towards negative yaw), so past the negative limit no shift goes
+    below the one that leaves the command no yaw torque (less the allowance), and past the
+    positive limit none above it (plus the allowance). What the window leaves above the
+    ceiling, :func:`allocate` takes off the thrust.
     """
     cancel = -float(YAW_DIRECTION @ np.asarray(pwm_nom, float)) / 4.0  # no yaw torque left
-    out_low = psi_rad <= -limit_rad or psi_rate_radps <= -limit_rad
-    out_high = psi_rad >= limit_rad or psi_rate_radps >= limit_rad
-    low = min(0.0, cancel) if out_low else -np.inf
-    high = max(0.0, cancel) if out_high else np.inf
+    spin_low, spin_high = psi_rate_radps <= -limit_rad, psi_rate_radps >= limit_rad
+    low, high = -np.inf, np.inf
+    if psi_rad <= -limit_rad or spin_low:
+        low = min(0.0, cancel) - (0.0 if spin_low else allowance)
+    if psi_rad >= limit_rad or spin_high:
+        high = max(0.0, cancel) + (0.0 if spin_high else allowance)
     return low, high

@@ -23,8 +23,8 @@ from companion.model import ModelParams
 from companion.planning.quadrotor import linear_model, unmixer
 from companion.state import ANGLES, N_STATES, POSITION, VELOCITY
 
-YAW_INTEGRATOR = 3  # the integrators follow the flat outputs (41): z, x, y, psi
-YAW_TORQUE = 3  # the wrench is (u_z, u_theta, u_phi, u_psi)
+Z_INTEGRATOR, YAW_INTEGRATOR = 0, 3  # the integrators follow the flat outputs (41): z, x, y, psi
+THRUST, YAW_TORQUE = 0, 3  # the wrench is (u_z, u_theta, u_phi, u_psi)
 
 
 @dataclass(frozen=True)
@@ -117,17 +117,23 @@ class LqrController:
         saturated: bool,
         dt_s: float,
         yaw_given_up: float = 0.0,
+        thrust_given_up: float = 0.0,
     ) -> None:
         """Advance the integrators one period, unless a motor is saturated (anti-windup).
 
         ``yaw_given_up``: the yaw torque the allocation did not deliver (N m, demanded
         minus sent; 0 if none). The yaw integrator then holds if its step would ask for
-        more of it, and unwinds freely otherwise."""
+        more of it, and unwinds freely otherwise. ``thrust_given_up`` (N, >= 0): the same
+        for the thrust and the height integrator (the others integrate on: holding them
+        all would keep what they held when the vehicle was turned another way, a bias
+        that the heading frame then points elsewhere)."""
         if not saturated:
             step = dt_s * (self.gains.Cf @ (x - x_ref))
-            more = -(self.gains.K_i @ step)[YAW_TORQUE]
-            if more * yaw_given_up > 0.0:
+            more = -(self.gains.K_i @ step)
+            if more[YAW_TORQUE] * yaw_given_up > 0.0:
                 step[YAW_INTEGRATOR] = 0.0
+            if more[THRUST] * thrust_given_up > 0.0:
+                step[Z_INTEGRATOR] = 0.0
             self.xi = self.xi + step
 
 

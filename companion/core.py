@@ -59,6 +59,7 @@ class StepOutput:
     gamma_hat: tuple[float, float, float, float] | None  # the Γ̂ in force (None: none yet)
     events: tuple[Event, ...]
     yaw_shift: float = 0.0  # the yaw-last allocation's shift (effective PWM; 0: none)
+    thrust_shift: float = 0.0  # what it took off each motor's thrust (effective PWM; 0: none)
 
 
 def measured_flat_state(p: ModelParams, x: np.ndarray) -> np.ndarray:
@@ -146,6 +147,7 @@ class CompanionCore:
         self.cut: str | None = None  # why the motors are stopped on request (landed, ...)
         # Yaw torque (N m) per unit of the allocation's shift: (37) along (1, 1, -1, -1).
         self._yaw_torque_nm = float((mixer(scenario.model) @ YAW_DIRECTION)[3])
+        self._thrust_n = float((mixer(scenario.model) @ np.ones(4))[0])  # per effective PWM
 
     def step(self, t_s: float, x: np.ndarray) -> StepOutput:
         """One control period from the measured state ``x`` (12, paper frame) at ``t_s``."""
@@ -177,13 +179,23 @@ class CompanionCore:
         xc, x_ref_c, ff_c = self._control_frame(x, derivs, x_ref, wrench_ff)
         terms = self.controller.nominal(xc, x_ref_c, ff_c)
         pwm_cmd = terms.pwm_nom
-        yaw_shift = 0.0
+        yaw_shift = thrust_shift = 0.0
         if self.gamma_hat is not None:
             pwm_nom = terms.pwm_nom
             if self._yaw_last and not self.motors_stopped:  # beyond the paper: yaw first
-                window = shift_window(float(x[IPS]), float(x[IDPS]), self._yaw_limit_rad, pwm_nom)
+                window = shift_window(
+                    float(x[IPS]),
+                    float(x[IDPS]),
+                    self._yaw_limit_rad,
+                    pwm_nom,
+                    self.mission.yaw_shift_max,
+                )
                 alloc = allocate(pwm_nom, np.asarray(self.gamma_hat), self._ceiling, *window)
-                pwm_nom, yaw_shift = alloc.pwm_nom, alloc.yaw_shift
+                pwm_nom, yaw_shift, thrust_shift = (
+                    alloc.pwm_nom,
+                    alloc.yaw_shift,
+                    alloc.thrust_shift,
+                )
             pwm_cmd = pwm_nom / np.asarray(self.gamma_hat)  # (33)-(34): u_i = u_nom,i / γ̂_i
         if self.mission.landing and self.cut is None and self._landed(t_s, x):
             self.cut = "landed"
@@ -199,7 +211,14 @@ class CompanionCore:
         self._last_pwm = pwm
         hold = bool(clipped.any()) or self.motors_stopped  # anti-windup, or stopped
         dt_int = min(max(dt, 0.0), MAX_INTEGRATION_STEP_S)
-        self.controller.integrate(xc, x_ref_c, hold, dt_int, -yaw_shift * self._yaw_torque_nm)
+        self.controller.integrate(
+            xc,
+            x_ref_c,
+            hold,
+            dt_int,
+            -yaw_shift * self._yaw_torque_nm,
+            thrust_shift * self._thrust_n,
+        )
         return StepOutput(
             t_s,
             pwm,
@@ -212,6 +231,7 @@ class CompanionCore:
             self.gamma_hat,
             tuple(events),
             yaw_shift,
+            thrust_shift,
         )
 
     @property

@@ -107,6 +107,7 @@ CHANNELS: dict[str, tuple[str, str, dict[str, Any] | None, dict[str, str]]] = {
             wrench_fb=_NUMBERS,
             integrator=_NUMBERS,
             yaw_shift={"type": "number"},
+            thrust_shift={"type": "number"},
         ),
         {},
     ),
@@ -151,6 +152,7 @@ _FIELDS: tuple[tuple[str, int, Callable[[StepOutput, np.ndarray], Any]], ...] = 
     ("wrench_fb", 4, lambda out, x: out.terms.wrench_fb),
     ("integrator", 4, lambda out, x: out.terms.integrator),
     ("yaw_shift", 1, lambda out, x: (out.yaw_shift,)),
+    ("thrust_shift", 1, lambda out, x: (out.thrust_shift,)),
 )
 LAYOUT: dict[str, tuple[int, int]] = {}
 _offset = 0
@@ -251,6 +253,7 @@ def build_views(log_ns: int, pub_ns: int, v: list[float]) -> list[tuple[str, dic
                 "wrench_fb": _get(v, "wrench_fb"),
                 "integrator": _get(v, "integrator"),
                 "yaw_shift": v[LAYOUT["yaw_shift"][0]],
+                "thrust_shift": v[LAYOUT["thrust_shift"][0]],
             },
         ),
     ]

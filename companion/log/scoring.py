@@ -40,6 +40,7 @@ class Metrics:
     saturated_after_tr_s: np.ndarray = field(default_factory=lambda: np.zeros(4))
     crashed: bool = False  # the crash rule fired (SPEC 4)
     yaw_given_up_s: float = 0.0  # the yaw-last allocation shifted the commands (SPEC 3.5)
+    thrust_given_up_s: float = 0.0  # ... and lowered all four: thrust given up
     peak_yaw_rad: float = 0.0
     _w_true: dict[int, float] = field(default_factory=dict)
 
@@ -54,6 +55,7 @@ class Metrics:
         if self.t_r_s is not None:
             self.saturated_after_tr_s += self.dt_s * at_limit
         self.yaw_given_up_s += self.dt_s * (out.yaw_shift != 0.0)
+        self.thrust_given_up_s += self.dt_s * (out.thrust_shift != 0.0)
         self.peak_yaw_rad = max(self.peak_yaw_rad, abs(float(x[IPS])))
         pos = x[POSITION]
         if out.t_s >= self.start_at_s:
@@ -110,5 +112,6 @@ class Metrics:
             "steps": self.steps,
             "crashed": self.crashed,
             "yaw_given_up_s": round(self.yaw_given_up_s, 6),
+            "thrust_given_up_s": round(self.thrust_given_up_s, 6),
             "peak_yaw_deg": math.degrees(self.peak_yaw_rad),
         }

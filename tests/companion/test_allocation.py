@@ -1,7 +1,8 @@
 """The yaw-last allocation and the planner's yaw-free bounds (SPEC 3.5, beyond the paper):
-the allocation keeps thrust, pitch and roll and gives up yaw; the bounds' pair rows say
-exactly when that is possible, checked against a linear program (scipy's HiGHS); the
-heading frame the LQR then works in, and the yaw integrator's anti-windup."""
+the allocation keeps thrust, pitch and roll and gives up yaw, then thrust; the bounds'
+pair rows say exactly when the yaw shift is enough, checked against a linear program
+(scipy's HiGHS); the heading frame the LQR then works in, and the integrators' anti-windup
+for what the allocation gives up."""
 
 from dataclasses import replace
 from math import radians
@@ -17,7 +18,7 @@ from companion.heading import to_heading_frame
 from companion.model import ModelParams
 from companion.planning.planner import _Bounds, _check_start
 from companion.planning.quadrotor import YAW_PAIRS, Limits, linear_model, mixer, reserve_share
-from companion.state import IPS
+from companion.state import IPS, IX, IY, IZ
 
 P = ModelParams(mass_kg=1.6)
 GAMMA = np.array([1.0, 0.7, 1.0, 1.0])
@@ -43,12 +44,36 @@ def test_a_motor_over_its_ceiling_is_brought_to_it_by_yaw_alone() -> None:
     assert out.yaw_shift == pytest.approx(TOP * 0.7 - 0.035)
 
 
-def test_when_nothing_fits_the_excess_is_balanced() -> None:
+def test_when_no_shift_fits_thrust_is_given_up_and_the_attitude_kept() -> None:
     u = np.array([0.048, 0.040, 0.049, 0.049])  # more thrust than the motors have
     out = allocate(u, GAMMA, TOP)
     sent = out.pwm_nom / GAMMA
-    assert sent.max() > TOP
-    np.testing.assert_allclose((mixer(P) @ out.pwm_nom)[:3], (mixer(P) @ u)[:3], atol=1e-12)
+    assert sent.max() == pytest.approx(TOP, abs=1e-15) and np.all(sent >= 0.0)
+    before, after = mixer(P) @ u, mixer(P) @ out.pwm_nom
+    # The yaw shift balances the excess between the pairs (the yaw torque it leaves is the
+    # one the balance needs); the collective then lowers all four by the same amount.
+    shifted = u + out.yaw_shift * YAW_DIRECTION
+    np.testing.assert_allclose(out.pwm_nom, shifted - out.thrust_shift, rtol=0, atol=1e-15)
+    np.testing.assert_allclose(after[1:3], before[1:3], rtol=0, atol=1e-12)  # pitch, roll
+    assert out.thrust_shift > 0.0
+    assert after[0] == pytest.approx(before[0] - 4 * P.thrust_gain_n * out.thrust_shift)
+
+
+def test_thrust_is_given_up_only_for_what_the_yaw_shift_left() -> None:
+    """Random commands: the shift is taken first; the collective only if a command is still
+    above the ceiling, and then exactly enough to bring the highest to it."""
+    rng = np.random.default_rng(3)
+    lowered = 0
+    for _ in range(2000):
+        u = rng.uniform(0.0, 0.05, 4)
+        lo, hi = sorted(rng.uniform(-0.01, 0.01, 2))
+        out = allocate(u, GAMMA, TOP, lo, hi)
+        shifted = u + out.yaw_shift * YAW_DIRECTION
+        excess = float(np.max(shifted - GAMMA * TOP))
+        assert out.thrust_shift == pytest.approx(max(excess, 0.0), abs=1e-15)
+        assert np.max(out.pwm_nom / GAMMA) <= TOP + 1e-15
+        lowered += out.thrust_shift > 0.0
+    assert 100 < lowered < 1900  # both outcomes were tried
 
 
 def _lp_shift_exists(u: np.ndarray, hi: np.ndarray, lo: np.ndarray, c_max: float) -> bool:
@@ -102,11 +127,28 @@ def test_yaw_is_not_given_up_beyond_its_limit() -> None:
     assert allocate(flat, GAMMA, TOP).yaw_shift > 0.0  # within the limit it would shift
     held = allocate(flat, GAMMA, TOP, *shift_window(0.9, 0.0, limit, flat))
     assert held.yaw_shift == 0.0 and held.pwm_nom[0] < 0.0
-    # And where giving all of it up is not enough, the shift stops at no yaw torque.
+    # And where giving all of it up is not enough, the shift stops at no yaw torque and
+    # the rest is taken off the thrust: motor 2 at its ceiling, still no yaw torque.
     big = np.array([0.0330, 0.0380, 0.0345, 0.0345])
     capped = allocate(big, GAMMA, TOP, *shift_window(-0.9, 0.0, limit, big))
     assert float(YAW_DIRECTION @ capped.pwm_nom) == pytest.approx(0.0, abs=1e-15)
-    assert (capped.pwm_nom / GAMMA)[1] > TOP
+    assert capped.thrust_shift > 0.0
+    assert (capped.pwm_nom / GAMMA)[1] == pytest.approx(TOP, abs=1e-15)
+
+
+def test_past_the_yaw_limit_a_plan_keeps_the_shift_it_counts_on() -> None:
+    """Turned past the limit but slowly, a shift may turn the vehicle further out by the
+    allowance (the plans' ``yaw_shift_max``); turning faster than the limit, by nothing."""
+    limit, allowance = radians(90), 0.001
+    level = np.full(4, 0.030)  # no yaw torque asked: cancel is 0
+    assert shift_window(-1.7, 0.0, limit, level, allowance) == (-allowance, np.inf)
+    assert shift_window(1.7, 0.0, limit, level, allowance) == (-np.inf, allowance)
+    assert shift_window(-1.7, -1.7, limit, level, allowance) == (0.0, np.inf)  # spinning out
+    assert shift_window(0.0, 1.7, limit, level, allowance) == (-np.inf, 0.0)
+    assert shift_window(0.3, 0.2, limit, level, allowance) == (-np.inf, np.inf)
+    u = np.array([0.0330, 0.0350, 0.0300, 0.0310])  # positive yaw torque asked
+    cancel = -float(YAW_DIRECTION @ u) / 4.0
+    assert shift_window(-1.7, 0.0, limit, u, allowance)[0] == pytest.approx(cancel - allowance)
 
 
 def test_the_heading_frame_turns_36_back_into_38() -> None:
@@ -142,6 +184,21 @@ def test_the_yaw_integrator_holds_only_while_it_would_ask_for_what_is_given_up()
     assert ctl.xi[3] == pytest.approx(-0.3 * 0.005)
     ctl.integrate(x, np.zeros(12), False, 0.005)
     assert ctl.xi[3] == pytest.approx(-0.3 * 0.01)
+
+
+def test_the_height_integrator_holds_only_while_it_would_ask_for_the_thrust_given_up() -> None:
+    gains = LqrGains(np.zeros((4, 12)), np.diag([1.0, 1.0, 1.0, 0.05]), linear_model(P).Cf)
+    x = np.zeros(12)
+    x[IX], x[IY], x[IZ] = 0.2, -0.1, -0.4  # below the reference: the step asks more thrust
+    ctl = LqrController(P, gains)
+    ctl.integrate(x, np.zeros(12), False, 0.005, thrust_given_up=0.5)
+    assert ctl.xi[0] == 0.0  # z holds
+    np.testing.assert_allclose(ctl.xi[1:3], [0.2 * 0.005, -0.1 * 0.005])  # x, y integrate on
+    x[IZ] = 0.4  # above it: the step asks for less thrust, and unwinds
+    ctl.integrate(x, np.zeros(12), False, 0.005, thrust_given_up=0.5)
+    assert ctl.xi[0] == pytest.approx(0.4 * 0.005)
+    ctl.integrate(x, np.zeros(12), False, 0.005)
+    assert ctl.xi[0] == pytest.approx(0.4 * 0.01)
 
 
 def test_a_start_that_fits_only_with_the_shift_is_not_refused() -> None:

@@ -196,3 +196,29 @@ def test_in_real_time_the_decision_is_made_beside_the_loop(
     assert r["replanned"] is True and min(first["certificate"]["margins"].values()) >= 0.0
     # Offline, the re-run takes each decision in the period the flight took it.
     assert rerun(log).differences == []
+
+
+def test_a_40_percent_loss_mid_move_gives_up_thrust_not_the_damaged_motor(
+    sitl_factory: Any, tmp_path: Path
+) -> None:
+    """1.4 kg, 30 deg: motor 1 loses 40 % a quarter into the move; it then has 0.0014 above
+    hover. Past the yaw limit, what the yaw shift cannot give comes off the thrust (the
+    vehicle sinks a little) instead of clipping motor 1 (1.49 s at its limit after
+    t_r + 0.2 s before that, in the re-planning sweep)."""
+    sc = fault_scenario(tmp_path, "[[faults]]\nmotor = 1\nloss = 0.4\nat_s = 5.436\n", 20.0)
+    log = tmp_path / "replan.mcap"
+    relay, r, _ = fly_through_relay(
+        sitl_factory, tmp_path, sc, "--mode", "ftc+replan", "--record", str(log), name="r"
+    )
+    assert relay is not None
+    assert r["replanned"] is True and r["goal_reached"] is True and not r["crashed"]
+    assert saturated_s(relay.commands, 1, r["t_r_s"] + 0.2) == 0.0
+    assert r["thrust_given_up_s"] > 0.0 and r["yaw_given_up_s"] > 0.0
+    with open(log, "rb") as f:
+        shifts = [
+            json.loads(m.data)["thrust_shift"]
+            for _, _, m in make_reader(f).iter_messages(topics=["/companion/control"])
+        ]
+    assert max(shifts) > 0.0 and min(shifts) == 0.0
+    assert sum(s > 0.0 for s in shifts) * PERIOD_S == pytest.approx(r["thrust_given_up_s"])
+    assert rerun(log).identical  # the allocation's new stage replays exactly
