@@ -121,10 +121,13 @@ def fly_all(
             job.out.mkdir(parents=True, exist_ok=True)
         except OSError as exc:
             raise ConfigError(f"--out {job.out}: cannot create ({exc.strerror})") from None
-    # The figures need pyplot once a flight is down: import it while the first one flies.
-    threading.Thread(target=_import_pyplot_meanwhile, name="import-pyplot", daemon=True).start()
     flights = [(job, mode) for job in jobs for mode in job.modes]
     side_by_side = len(cpus) > 1 and len(flights) > 1 and not realtime
+    # The figures need pyplot once a flight is down: import it while the first one flies.
+    threading.Thread(
+        target=_import_pyplot_meanwhile, args=(not side_by_side,), name="import-pyplot",
+        daemon=True,
+    ).start()  # fmt: skip
 
     # A slot is a CPU (None: unpinned) and a bar's line; a flight takes a free one. A
     # flight alone is not pinned: the companion does the period's bookkeeping while the
@@ -173,14 +176,18 @@ def fly_all(
     return 0 if ok else 1
 
 
-def _import_pyplot_meanwhile() -> None:
-    """Import the report and pyplot on this thread at the lowest priority: on Linux a
-    thread has its own nice value, so the children's start-up (the companion's imports
-    and design, on the critical path) gets the CPUs first and the import fills the gaps.
-    (The report is imported here, not with this module, for the same reason: its mcap
-    reader and tqdm would otherwise be imported before the first flight starts.)"""
-    with contextlib.suppress(OSError, AttributeError):  # not Linux: at normal priority
-        os.setpriority(os.PRIO_PROCESS, threading.get_native_id(), 19)
+def _import_pyplot_meanwhile(low_priority: bool) -> None:
+    """Import the report and pyplot (0.33 s of CPU) on this thread, at the lowest priority
+    if ``low_priority``: on Linux a thread has its own nice value, so the children's
+    start-up (the companion's imports and design, the critical path of a flight) gets the
+    CPUs first and the import fills the gaps. Not when flights fly side by side on every
+    CPU: there are no gaps, and the first figure would wait for the starved import while
+    the others queue up behind it (the demo took 1.5 s longer). The report is imported
+    here, not with this module, for the same reason (its mcap reader, and tqdm, before
+    the first flight starts)."""
+    if low_priority:
+        with contextlib.suppress(OSError, AttributeError):  # not Linux: normal priority
+            os.setpriority(os.PRIO_PROCESS, threading.get_native_id(), 19)
     from companion.log.report import import_pyplot
 
     import_pyplot()
