@@ -12,10 +12,10 @@ allows too little (:func:`shift_window`), the shift that leaves the smallest exc
 taken and then thrust is given up: the four are lowered together, along the collective
 direction ``(1, 1, 1, 1)`` that changes thrust alone, by what is left above the ceiling.
 The vehicle keeps its attitude torques and sinks a little, where clipping the damaged
-motor would give up thrust and pitch or roll torque at once (and roll it away from the
-weak motor, which is how the 40 % losses of the re-planning sweep fell out of the sky
-or missed their goals; docs/REPLANNING.md). Yaw first, thrust next, the attitude never:
-the order multirotor mixers desaturate in.
+motor would give up thrust and pitch or roll torque at once (in the 40 % losses of the
+re-planning sweep that clipping was 5.1 s at the limit after t_r + 0.2 s in all, now
+none; docs/REPLANNING.md). Yaw first, thrust next, the attitude never: the priority
+multirotor mixers commonly desaturate in.
 
 Pure: the core calls :func:`allocate` every period from t_r on in ``ftc+replan`` with
 ``allocation = "yaw-last"``; the planner's yaw-free bounds (``Limits.yaw_free``) are
