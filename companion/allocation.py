@@ -14,7 +14,11 @@ direction ``(1, 1, 1, 1)`` that changes thrust alone, by what is left above the 
 The vehicle keeps its attitude torques and sinks a little, where clipping the damaged
 motor would give up thrust and pitch or roll torque at once (in the 40 % losses of the
 re-planning sweep that clipping was 5.1 s at the limit after t_r + 0.2 s in all, now
-none; docs/REPLANNING.md). Yaw first, thrust next, the attitude never: the priority
+none at the upper limit; docs/REPLANNING.md). The thrust stage brings the commands to
+the same ceiling as the shift, 3 % of the range below the limit, so a command the yaw
+limit left between the ceiling and the limit (sent as it was before) now costs that much
+thrust; and it has no floor: a vehicle tilted far beyond what the motors can hold gives
+up as much thrust as it must, and falls. Yaw first, thrust next, the attitude never: the priority
 multirotor mixers commonly desaturate in.
 
 Pure: the core calls :func:`allocate` every period from t_r on in ``ftc+replan`` with
@@ -41,6 +45,9 @@ class Allocation:
 
 
 HEADROOM_SHARE = 0.03  # of the range, kept below the limit while yaw has room
+# Less than this above a bound is rounding, not thrust to give up: a shift that brings a
+# motor exactly to its bound may leave it 1e-18 over when its command is over twice it.
+ROUNDING_PWM = 1e-12
 
 
 def ceiling(pwm_max: float) -> float:
@@ -74,7 +81,9 @@ def allocate(
     c = min(max(0.0, c_lo), c_hi) if c_lo <= c_hi else 0.5 * (c_lo + c_hi)
     c = min(max(c, shift_lo), shift_hi)
     v1, v2, v3, v4 = u1 + c, u2 + c, u3 - c, u4 - c
-    over = max(v1 - g1 * top, v2 - g2 * top, v3 - g3 * top, v4 - g4 * top, 0.0)
+    over = max(v1 - g1 * top, v2 - g2 * top, v3 - g3 * top, v4 - g4 * top)
+    if over <= ROUNDING_PWM:
+        return Allocation(np.array([v1, v2, v3, v4]), c)
     return Allocation(np.array([v1 - over, v2 - over, v3 - over, v4 - over]), c, over)
 
 
@@ -88,15 +97,16 @@ def shift_window(
     """The shifts the allocation may take for the command ``pwm_nom`` (effective PWM).
 
     Within ``limit_rad`` (and turning slower than one ``limit_rad`` per second) any. Beyond
-    it, a shift may give up the yaw torque the command asks for, down to none, and turn
-    the vehicle further out by at most ``allowance`` (the shift the post-fault plans count
-    on, ``Limits.yaw_shift_max``: without it a plan flown past the yaw limit could not be
-    delivered, and the damaged motor saturated); turning faster than the limit, not at all:
-    the vehicle stops turning further out. A negative shift gives up positive yaw torque
-    (it turns the vehicle towards negative yaw), so past the negative limit no shift goes
-    below the one that leaves the command no yaw torque (less the allowance), and past the
-    positive limit none above it (plus the allowance). What the window leaves above the
-    ceiling, :func:`allocate` takes off the thrust.
+    it, a shift may give up the yaw torque the command asks for back towards zero yaw, down
+    to none, and add at most ``allowance`` of torque turning the vehicle further out (the
+    shift the plan in force counts on, its ``yaw_shift_max``: without it a plan flown past
+    the yaw limit could not be delivered, and the damaged motor saturated); turning faster
+    than the limit, add none. A command that itself turns the vehicle further out keeps
+    its torque (shift 0), plus at most the allowance. A negative shift gives up positive
+    yaw torque (it turns the vehicle towards negative yaw), so past the negative limit the
+    lowest shift is ``min(0, cancel) - allowance``, where ``cancel`` leaves the command no
+    yaw torque, and past the positive limit the highest ``max(0, cancel) + allowance``.
+    What the window leaves above the ceiling, :func:`allocate` takes off the thrust.
     """
     cancel = -float(YAW_DIRECTION @ np.asarray(pwm_nom, float)) / 4.0  # no yaw torque left
     spin_low, spin_high = psi_rate_radps <= -limit_rad, psi_rate_radps >= limit_rad

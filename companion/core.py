@@ -148,6 +148,9 @@ class CompanionCore:
         # Yaw torque (N m) per unit of the allocation's shift: (37) along (1, 1, -1, -1).
         self._yaw_torque_nm = float((mixer(scenario.model) @ YAW_DIRECTION)[3])
         self._thrust_n = float((mixer(scenario.model) @ np.ones(4))[0])  # per effective PWM
+        # The most yaw shift a post-fault plan of this flight counts on: the allocation
+        # grants it past the yaw limit (allocation.shift_window).
+        self._plans_shift = 0.0
 
     def step(self, t_s: float, x: np.ndarray) -> StepOutput:
         """One control period from the measured state ``x`` (12, paper frame) at ``t_s``."""
@@ -188,7 +191,7 @@ class CompanionCore:
                     float(x[IDPS]),
                     self._yaw_limit_rad,
                     pwm_nom,
-                    self.mission.yaw_shift_max,
+                    self._plans_shift,
                 )
                 alloc = allocate(pwm_nom, np.asarray(self.gamma_hat), self._ceiling, *window)
                 pwm_nom, yaw_shift, thrust_shift = (
@@ -323,6 +326,7 @@ class CompanionCore:
         mission.gamma = d.gamma  # every plan from now on is made under (30)
         if self._yaw_last:
             mission.yaw_shift_max = self.scenario.replan.yaw_shift_share * self.params.pwm_max_norm
+            self._plans_shift = max(self._plans_shift, mission.yaw_shift_max)
         if mission.pending:  # diagnosed before the move: plan it under (30) from the start
             self.replanned = True
             events.append(
@@ -423,6 +427,8 @@ class CompanionCore:
             text = f"continue: {dec.reason}, least margin {min(c.margins.values()):.4f}"
             return Event(t_s, EventKind.CONTINUE, f"{text} ({assumed}){late}", c)
         mission.replace_from(done.t_r_s, dec.segments)
+        # A later round of the search may count on more shift than the mission's (twice it).
+        self._plans_shift = max(self._plans_shift, c.yaw_shift_max)
         if dec.from_measured:
             self.controller.xi[:] = done.integrators_at_tr
         self.replanned = True

@@ -38,7 +38,8 @@ class SearchesAfterSend(Executor):
 
     def shutdown(self, wait: bool = True, *, cancel_futures: bool = False) -> None:
         """Stop the thread; what was never started is cancelled. A search already running
-        runs to its end (a thread cannot be stopped), its answer unread."""
+        runs to its end (a thread cannot be stopped) or until the process leaves, its
+        answer unread."""
         for future, _, _ in self._queued:
             future.cancel()
         self._queued.clear()

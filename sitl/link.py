@@ -81,6 +81,10 @@ class UdpServer:
         watched = [self.sock] if wake is None else [self.sock, wake]
         ready, _, _ = select.select(watched, [], [], max(timeout_s, 0.0))
         out: list[tuple[bytes, tuple[str, int]]] = []
+        if wake is not None and wake in ready:  # read it empty: the next wait waits again
+            with contextlib.suppress(BlockingIOError, InterruptedError):
+                while wake.recv(64):
+                    pass
         if self.sock not in ready:
             return out
         while True:

@@ -33,12 +33,12 @@ class Stop:
         self.wake.setblocking(False)
         notify.setblocking(False)
         self._notify = notify  # kept open: the signal module writes to it
-        signal.set_wakeup_fd(notify.fileno(), warn_on_full_buffer=False)
+        self._previous_fd = signal.set_wakeup_fd(notify.fileno(), warn_on_full_buffer=False)
 
     def close(self) -> None:
         """Stop waking on signals and close the wakeup socket (the handlers stay)."""
         if self.wake is not None:
-            signal.set_wakeup_fd(-1)
+            signal.set_wakeup_fd(self._previous_fd)
             self.wake.close()
             self._notify.close()
             self.wake = None

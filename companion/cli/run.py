@@ -14,6 +14,7 @@ import math
 import os
 import queue
 import re
+import sys
 import threading
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
@@ -124,10 +125,10 @@ def fly_all(
     flights = [(job, mode) for job in jobs for mode in job.modes]
     side_by_side = len(cpus) > 1 and len(flights) > 1 and not realtime
     # The figures need pyplot once a flight is down: import it while the first one flies.
+    alone = len(flights) == 1 and bool(loop_cpus())  # loop_cpus: () on one CPU
     threading.Thread(
-        target=_import_pyplot_meanwhile, args=(not side_by_side,), name="import-pyplot",
-        daemon=True,
-    ).start()  # fmt: skip
+        target=_import_pyplot_meanwhile, args=(alone,), name="import-pyplot", daemon=True
+    ).start()
 
     # A slot is a CPU (None: unpinned) and a bar's line; a flight takes a free one. A
     # flight alone is not pinned: the companion does the period's bookkeeping while the
@@ -178,15 +179,16 @@ def fly_all(
 
 def _import_pyplot_meanwhile(low_priority: bool) -> None:
     """Import the report and pyplot (0.33 s of CPU) on this thread, at the lowest priority
-    if ``low_priority``: on Linux a thread has its own nice value, so the children's
-    start-up (the companion's imports and design, the critical path of a flight) gets the
-    CPUs first and the import fills the gaps. Not when flights fly side by side on every
-    CPU: there are no gaps, and the first figure would wait for the starved import while
-    the others queue up behind it (the demo took 1.5 s longer). The report is imported
-    here, not with this module, for the same reason (its mcap reader, and tqdm, before
-    the first flight starts)."""
-    if low_priority:
-        with contextlib.suppress(OSError, AttributeError):  # not Linux: normal priority
+    if ``low_priority`` (one flight, several CPUs): on Linux a thread has its own nice
+    value, so the children's start-up (the companion's imports and design, the critical
+    path of a flight) gets the CPUs first and the import fills the gaps of the other CPU.
+    Not with several flights: side by side there are no gaps, and in turn the next
+    flight's children would take the CPU while the first figure waits for the starved
+    import (the demo took 1.5 s longer); nor on one CPU. The report is imported here, not
+    with this module, for the same reason (its mcap reader, and tqdm, before the first
+    flight starts)."""
+    if low_priority and sys.platform.startswith("linux"):  # a thread's own nice value
+        with contextlib.suppress(OSError):
             os.setpriority(os.PRIO_PROCESS, threading.get_native_id(), 19)
     from companion.log.report import import_pyplot
 

@@ -209,9 +209,7 @@ def _mark_events(axes: Any, s: dict[str, Any]) -> str:
     key to the marks drawn ("no fault" if none)."""
     onsets = [t for series in s["truth"].values() for t, w in series if w > 1e-6][:1]
     for ax, title in zip(axes, PANELS, strict=True):
-        # y given: matplotlib then skips placing it above any top ticks (there are none),
-        # which measured the tick labels once more per panel (0.03 s of a report)
-        ax.set_title(title, loc="left", fontsize=10, y=1.0)
+        ax.set_title(title, loc="left", fontsize=10)
         for t in onsets:
             ax.axvline(t, color="tab:red", ls="--", lw=0.8, label="_fault")
         for d in s["decisions"]:

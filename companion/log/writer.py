@@ -120,7 +120,9 @@ class Recorder:
         data = pickle.dumps([("close", 0, 0, tail)])
         os.write(self._fd, bytes(self._backlog) + _LEN.pack(len(data)) + data)
         os.close(self._fd)
-        self._proc.join(timeout=60)
+        # No timeout: the command leaves without the interpreter's teardown (which would
+        # have joined the writer), and a log is only complete once the writer is done.
+        self._proc.join()
 
 
 def versions() -> dict[str, str]:

@@ -149,6 +149,28 @@ def test_past_the_yaw_limit_a_plan_keeps_the_shift_it_counts_on() -> None:
     u = np.array([0.0330, 0.0350, 0.0300, 0.0310])  # positive yaw torque asked
     cancel = -float(YAW_DIRECTION @ u) / 4.0
     assert shift_window(-1.7, 0.0, limit, u, allowance)[0] == pytest.approx(cancel - allowance)
+    # A command that itself turns the vehicle further out (past -90: negative torque) keeps
+    # it, and gets at most the allowance on top.
+    out = np.array([0.0300, 0.0310, 0.0330, 0.0350])
+    assert -float(YAW_DIRECTION @ out) / 4.0 > 0.0
+    assert shift_window(-1.7, 0.0, limit, out, allowance)[0] == -allowance
+
+
+def test_a_shift_that_just_fits_gives_up_no_thrust_to_rounding() -> None:
+    """Losses over a half: the shift that brings a motor exactly to its bound can leave it
+    1e-18 above (its command is over twice the bound); that is no thrust to give up."""
+    rng = np.random.default_rng(11)
+    tried = 0
+    for _ in range(3000):
+        g = np.array([rng.uniform(0.1, 0.45), 1.0, 1.0, 1.0])
+        u = rng.uniform(0.0, 0.05, 4)
+        fits = allocate(u, g, TOP, -np.inf, np.inf)
+        shifted = u + fits.yaw_shift * YAW_DIRECTION
+        if np.max(shifted / g) > TOP * (1 + 1e-9):
+            continue  # no shift fits: thrust is given up for real
+        tried += 1
+        assert fits.thrust_shift == 0.0
+    assert tried > 500
 
 
 def test_the_heading_frame_turns_36_back_into_38() -> None:

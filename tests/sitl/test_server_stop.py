@@ -38,6 +38,23 @@ def test_sigterm_ends_a_long_wait_for_traffic(stop: Stop) -> None:
     assert stop.requested
     assert got == []
     assert waited_s < 10.0  # generous: the point is that it did not wait the 30 s out
+    assert stop.wake is not None
+    with pytest.raises(BlockingIOError):  # read empty: the next wait waits again
+        stop.wake.recv(64)
+
+
+def test_closing_puts_back_the_wakeup_fd_it_found() -> None:
+    before = signal.set_wakeup_fd(-1)
+    handlers = {s: signal.getsignal(s) for s in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        stop = Stop()
+        stop.install()
+        stop.close()
+        assert signal.set_wakeup_fd(-1) == -1  # what it found (none)
+    finally:
+        signal.set_wakeup_fd(before)
+        for s, h in handlers.items():
+            signal.signal(s, h)
 
 
 def test_traffic_is_still_received_beside_the_wake(stop: Stop) -> None:
