@@ -105,6 +105,7 @@ def one(case: tuple[str, str, Any, int, float, float | None, float | None]) -> d
         fh.write(scenario_text(mass, theta, rho, reserve, allocation, yaw_share))
     goal = np.array([GOAL[0], -GOAL[1], -GOAL[2]])
     sat_after = 0.0
+    upper_after = 0.0
     yaw_given_up = 0.0
     thrust_given_up = 0.0
     yaw_peak = 0.0
@@ -114,13 +115,14 @@ def one(case: tuple[str, str, Any, int, float, float | None, float | None]) -> d
     replans: list[str] = []
 
     def on_step(out: Any, x: np.ndarray, t: float) -> None:
-        nonlocal sat_after, yaw_given_up, thrust_given_up, yaw_peak, last_far
+        nonlocal sat_after, upper_after, yaw_given_up, thrust_given_up, yaw_peak, last_far
         replans.extend(e.text for e in out.events if e.kind.value in ("replan", "continue"))
         if out.gamma_hat is not None and not t_r:
             t_r.append(t)
         at_limit = out.saturated[motor - 1] or out.pwm_norm[motor - 1] >= PWM_LIMIT
         if t_r and t >= t_r[0] + AFTER_TR_S:
             sat_after += 0.005 * at_limit
+            upper_after += 0.005 * (out.pwm_norm[motor - 1] >= PWM_LIMIT)
             yaw_given_up += 0.005 * (abs(out.yaw_shift) > SHIFT_TOL)
             thrust_given_up += 0.005 * (out.thrust_shift > 0.0)
         if t_r:
@@ -144,6 +146,7 @@ def one(case: tuple[str, str, Any, int, float, float | None, float | None]) -> d
         "hover_possible": hover_ok,
         "t_r_s": t_r[0] if t_r else None,
         "saturated_after_tr_s": sat_after,
+        "at_upper_limit_after_tr_s": upper_after,
         "yaw_given_up_after_tr_s": yaw_given_up,
         "thrust_given_up_after_tr_s": thrust_given_up,
         "yaw_peak_after_tr_deg": yaw_peak,
@@ -259,6 +262,7 @@ def plot(rows: list[dict[str, Any]], path: Path) -> None:
 def table(rows: list[dict[str, Any]]) -> str:
     lines = [
         f"{'vehicle':<24} {'mode':<28} {'flights':>7} {'goal':>5} {'sat>tr+0.2':>10} "
+        f"{'of them at 2000 us':>18} "
         f"{'sat s (sum)':>11} {'mission s (median)':>18} {'direct':>6} {'paper':>5} "
         f"{'yaw given up s':>14} {'yaw peak deg (med/max)':>22} {'thrust given up s':>17}"
     ]
@@ -273,6 +277,7 @@ def table(rows: list[dict[str, Any]]) -> str:
             yaw = [r["yaw_peak_after_tr_deg"] for r in sel]
             lines.append(
                 f"{v:<24} {m:<28} {len(sel):>7} {len(goal):>5} {len(sat):>10} "
+                f"{sum(r.get('at_upper_limit_after_tr_s', 0.0) > 0.0 for r in sel):>18} "
                 f"{sum(r['saturated_after_tr_s'] for r in sel):>11.2f} "
                 f"{float(np.median(times)) if times else float('nan'):>18.2f} "
                 f"{direct:>6} {paper:>5} "
