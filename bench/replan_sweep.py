@@ -28,7 +28,7 @@ from _inprocess import fly
 from companion.model import ModelParams
 from companion.planning.planner import plan_rest_to_rest
 from companion.planning.quadrotor import Limits
-from companion.state import IPS, POSITION
+from companion.state import IPS, IZ, POSITION
 from sitl.faults import ScheduledFault
 
 VEHICLES = {  # name: (mass, theta_max, rho)
@@ -51,6 +51,7 @@ START, GOAL = (0.0, 0.0, -0.5), (-1.5, 0.0, -0.5)
 AFTER_TR_S = 0.2
 GOAL_TOL_M = 0.05
 PWM_LIMIT = 0.05 - 1e-9  # at the limit counts as saturated, clipped or not
+GROUND_M = 0.02  # below this the vehicle touches the ground (the core's GROUND_CONTACT_M)
 
 
 def scenario_text(
@@ -108,6 +109,7 @@ def one(case: tuple[str, str, Any, int, float, float | None, float | None]) -> d
     upper_after = 0.0
     yaw_given_up = 0.0
     thrust_given_up = 0.0
+    on_ground = 0.0
     yaw_peak = 0.0
     last_far = 0.0
     final: list[float] = []
@@ -115,8 +117,10 @@ def one(case: tuple[str, str, Any, int, float, float | None, float | None]) -> d
     replans: list[str] = []
 
     def on_step(out: Any, x: np.ndarray, t: float) -> None:
-        nonlocal sat_after, upper_after, yaw_given_up, thrust_given_up, yaw_peak, last_far
-        replans.extend(e.text for e in out.events if e.kind.value in ("replan", "continue"))
+        nonlocal sat_after, upper_after, yaw_given_up, thrust_given_up, on_ground, yaw_peak
+        nonlocal last_far
+        kinds = ("replan", "continue", "recover")
+        replans.extend(e.text for e in out.events if e.kind.value in kinds)
         if out.gamma_hat is not None and not t_r:
             t_r.append(t)
         at_limit = out.saturated[motor - 1] or out.pwm_norm[motor - 1] >= PWM_LIMIT
@@ -127,6 +131,7 @@ def one(case: tuple[str, str, Any, int, float, float | None, float | None]) -> d
             thrust_given_up += 0.005 * (out.thrust_shift > 0.0)
         if t_r:
             yaw_peak = max(yaw_peak, abs(float(np.degrees(x[IPS]))))
+            on_ground += 0.005 * (x[IZ] < GROUND_M)
         err = float(np.linalg.norm(x[POSITION] - goal))
         if err > GOAL_TOL_M:
             last_far = t
@@ -150,6 +155,7 @@ def one(case: tuple[str, str, Any, int, float, float | None, float | None]) -> d
         "yaw_given_up_after_tr_s": yaw_given_up,
         "thrust_given_up_after_tr_s": thrust_given_up,
         "yaw_peak_after_tr_deg": yaw_peak,
+        "on_ground_after_tr_s": on_ground,
         "goal_reached": reached,
         "mission_time_s": last_far - START_AT_S if reached else None,
         "decisions": replans,
@@ -264,7 +270,8 @@ def table(rows: list[dict[str, Any]]) -> str:
         f"{'vehicle':<24} {'mode':<28} {'flights':>7} {'goal':>5} {'sat>tr+0.2':>10} "
         f"{'of them at 2000 us':>18} "
         f"{'sat s (sum)':>11} {'mission s (median)':>18} {'direct':>6} {'paper':>5} "
-        f"{'yaw given up s':>14} {'yaw peak deg (med/max)':>22} {'thrust given up s':>17}"
+        f"{'yaw given up s':>14} {'yaw peak deg (med/max)':>22} {'thrust given up s':>17} "
+        f"{'levelled':>8} {'on the ground':>13}"
     ]
     for v in VEHICLES:
         for m in MODES:
@@ -283,7 +290,9 @@ def table(rows: list[dict[str, Any]]) -> str:
                 f"{direct:>6} {paper:>5} "
                 f"{sum(r['yaw_given_up_after_tr_s'] for r in sel):>14.2f} "
                 f"{float(np.median(yaw)):>14.1f} / {max(yaw):>5.1f} "
-                f"{sum(r.get('thrust_given_up_after_tr_s', 0.0) for r in sel):>17.2f}"
+                f"{sum(r.get('thrust_given_up_after_tr_s', 0.0) for r in sel):>17.2f} "
+                f"{sum(any(s.startswith('recover') for s in r['decisions']) for r in sel):>8} "
+                f"{sum(r.get('on_ground_after_tr_s', 0.0) > 0.0 for r in sel):>13}"
             )
     return "\n".join(lines)
 

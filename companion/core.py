@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import math
 from concurrent.futures import Executor, Future
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -22,8 +22,8 @@ from companion.control import (
     forecast_feedback,
     saturate,
 )
-from companion.decision import Decision, Situation, decide
-from companion.errors import InfeasibleError
+from companion.decision import Decision, Situation, damped_stop, decide
+from companion.errors import InfeasibleError, UnflyableStartError
 from companion.events import Event, EventKind
 from companion.fdd.diagnosis import Diagnoser, Diagnosis, Phase
 from companion.fdd.evidence import LINK_GOOD_SHARE, LINK_MIN_SHARE, LinkQuality
@@ -34,6 +34,7 @@ from companion.model import ModelParams
 from companion.planning.certificate import Certificate
 from companion.planning.quadrotor import Limits, feedforward_wrench, mixer, reference_state
 from companion.pwm import quantize
+from companion.recovery import Recovery
 from companion.replan_config import AllocationKind
 from companion.requests import GoTo, Land, Request, SetParam, StartRoute, Terminate, UploadRoute
 from companion.safety import CrashDetector
@@ -107,6 +108,7 @@ class _Search:
     integrators_at_tr: np.ndarray
     revision: int  # the mission's reference it was made on
     future: Future[Decision]
+    levelled: np.ndarray | None = None  # the state it was asked on, after a recovery
 
 
 class CompanionCore:
@@ -151,6 +153,10 @@ class CompanionCore:
         # The most yaw shift a post-fault plan of this flight counts on: the allocation
         # grants it past the yaw limit (allocation.shift_window).
         self._plans_shift = 0.0
+        self._recovery: Recovery | None = None  # levelling first (companion/recovery.py)
+        # A levelled vehicle stopped while it spins keeps yaw free until the spin is slower
+        # than the yaw limit (stopping the spin would cost thrust it has not got).
+        self._spinning_stop = False
 
     def step(self, t_s: float, x: np.ndarray) -> StepOutput:
         """One control period from the measured state ``x`` (12, paper frame) at ``t_s``."""
@@ -179,6 +185,12 @@ class CompanionCore:
             derivs = self.mission.reference_at(t_s)
             x_ref = reference_state(p, derivs)
             wrench_ff = feedforward_wrench(p, derivs)
+        if self._recovery is not None:  # level first: the reference follows the vehicle
+            events.extend(self._recover(t_s, x))
+            rec = self._recovery
+            derivs = self.mission.reference_at(t_s) if rec is None else rec.reference(x)
+            x_ref = reference_state(p, derivs)
+            wrench_ff = feedforward_wrench(p, derivs)
         xc, x_ref_c, ff_c = self._control_frame(x, derivs, x_ref, wrench_ff)
         terms = self.controller.nominal(xc, x_ref_c, ff_c)
         pwm_cmd = terms.pwm_nom
@@ -193,6 +205,10 @@ class CompanionCore:
                     pwm_nom,
                     self._plans_shift,
                 )
+                if abs(x[IDPS]) < self._yaw_limit_rad:
+                    self._spinning_stop = False
+                if self._recovery is not None or self._spinning_stop:
+                    window = (-math.inf, math.inf)  # yaw given up as it must be
                 alloc = allocate(pwm_nom, np.asarray(self.gamma_hat), self._ceiling, *window)
                 pwm_nom, yaw_shift, thrust_shift = (
                     alloc.pwm_nom,
@@ -363,12 +379,18 @@ class CompanionCore:
             self.controller.xi[YAW_INTEGRATOR] = yaw
 
     def _decide(
-        self, t_s: float, x: np.ndarray, derivs: np.ndarray, integrators_at_tr: np.ndarray
+        self,
+        t_s: float,
+        x: np.ndarray,
+        derivs: np.ndarray,
+        integrators_at_tr: np.ndarray,
+        levelled: bool = False,
     ) -> list[Event]:
         """(28) with the feedback on the remaining reference; continue or re-plan. The
         feedback is forecast here, from the error in the frame the LQR works in; the
         decision runs here too, or beside the loop (``searches``) on a snapshot of the
-        reference, and :meth:`_conclude` takes its answer."""
+        reference, and :meth:`_conclude` takes its answer. ``levelled``: asked at the end
+        of a recovery (its answer failing, the paper's stop follows from ``x``)."""
         mission, p = self.mission, self.params
         horizon = min(max(mission.rest_at_s() - t_s, 0.0) + FORECAST_SETTLE_S, FORECAST_MAX_S)
         xc, x_ref, _ = self._control_frame(
@@ -386,16 +408,19 @@ class CompanionCore:
         )
         post = mission.limits()
         args = (p, self.scenario.replan, situation, mission.target_xyz.copy(), post)
+        asked_on = x.copy() if levelled else None
         if self.searches is not None:
             running = self.searches.submit(decide, *args)
-            self._search = _Search(t_s, post, integrators_at_tr, mission.revision, running)
+            self._search = _Search(
+                t_s, post, integrators_at_tr, mission.revision, running, asked_on
+            )
             return []
         future: Future[Decision] = Future()
         try:
             future.set_result(decide(*args))
         except InfeasibleError as exc:
             future.set_exception(exc)
-        asked = _Search(t_s, post, integrators_at_tr, mission.revision, future)
+        asked = _Search(t_s, post, integrators_at_tr, mission.revision, future, asked_on)
         return [self._conclude(t_s, asked)]
 
     def _conclude(self, t_s: float, done: _Search) -> Event:
@@ -415,12 +440,17 @@ class CompanionCore:
         try:
             dec = done.future.result()
         except InfeasibleError as exc:
+            if done.levelled is not None:
+                return self._stop_levelled(done.t_r_s, done.levelled, f"{exc}{late}")
+            if isinstance(exc, UnflyableStartError):
+                return self._start_recovery(t_s, done, f"{exc}{late}")
             return Event(t_s, EventKind.CONTINUE, f"continue (no feasible re-plan): {exc}{late}")
         except Exception as exc:  # beside the loop, a bug must not stop the flight
             if not late:
                 raise
             why = f"{type(exc).__name__}: {exc}"
             return Event(t_s, EventKind.CONTINUE, f"decision failed ({why}){late}")
+        self._recovery = None
         c = dec.certificate
         assumed = _assumed(c, done.post)
         if not dec.replan:
@@ -447,6 +477,62 @@ class CompanionCore:
             f"re-plan ({dec.strategy.value}): {dec.reason} ({assumed}); "
             f"t_frep {c.t_f_s:.2f}s, arrive at {dec.arrival_s:.2f}s{stop}{late}",
             c,
+        )
+
+    def _start_recovery(self, t_s: float, done: _Search, why: str) -> Event:
+        """No plan can start from where the vehicle is: level it first, at the height the
+        reference had at t_r, with the integrators it had then (companion/recovery.py)."""
+        height = float(self.mission.reference_at(done.t_r_s)[0, 2])
+        self._recovery = Recovery(t_s, height)
+        self.controller.xi[:] = done.integrators_at_tr
+        return Event(
+            t_s, EventKind.RECOVER, f"recover: level and hold {height:.2f} m first ({why})"
+        )
+
+    def _recover(self, t_s: float, x: np.ndarray) -> list[Event]:
+        """While levelling: once level, decide again from here, or (spinning faster than
+        the yaw limit) take the paper's stop from here."""
+        rec = self._recovery
+        assert rec is not None
+        if self._search is not None or not rec.level(t_s, x):
+            return []
+        if abs(x[IDPS]) >= self._yaw_limit_rad:
+            return [self._stop_levelled(t_s, x, f"spinning at {math.degrees(x[IDPS]):.0f} deg/s")]
+        derivs = self.mission.reference_at(t_s)
+        return self._decide(t_s, x, derivs, self.controller.xi.copy(), levelled=True)
+
+    def _stop_levelled(self, t_s: float, x: np.ndarray, why: str) -> Event:
+        """After a recovery with no re-plan: the paper's stop from the state ``x`` at
+        ``t_s`` at the held height, the hold, the rest-to-rest plan under (30). If even
+        that does not fit, the vehicle stays level where it is."""
+        rec = self._recovery
+        assert rec is not None
+        mission = self.mission
+        p0, v0 = rec.stop_from(x)
+        try:
+            segments, plan = damped_stop(
+                self.params,
+                self.scenario.replan,
+                t_s,
+                p0,
+                v0,
+                mission.target_xyz.copy(),
+                mission.limits(),
+            )
+        except InfeasibleError as exc:
+            self._recovery = replace(rec, holding=True)
+            return Event(t_s, EventKind.CONTINUE, f"levelled, holding: no plan fits ({exc}); {why}")
+        self._recovery = None
+        self._spinning_stop = abs(x[IDPS]) >= self._yaw_limit_rad
+        mission.replace_from(t_s, segments)
+        self.replanned = True
+        self._t_frep_s = plan.certificate.t_f_s
+        return Event(
+            t_s,
+            EventKind.REPLAN,
+            f"re-plan (levelled, stop): {why}; t_frep {plan.certificate.t_f_s:.2f}s, "
+            f"arrive at {plan.trajectory.t_end_s:.2f}s",
+            plan.certificate,
         )
 
     def _stale(self, done: _Search) -> str:

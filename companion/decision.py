@@ -23,7 +23,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from companion.control import FeedbackForecast
-from companion.errors import InfeasibleError
+from companion.errors import InfeasibleError, UnflyableStartError
 from companion.model import ModelParams
 from companion.planning.certificate import Certificate, FeedbackCheck, certify
 from companion.planning.extrema import affine_map
@@ -156,7 +156,9 @@ def decide(
     """Continue or re-plan at ``sit.t_r_s`` under the post-fault bounds ``post`` (which
     carry the reserve: the check and every new plan keep it). Pure, and it reads only
     ``sit`` (its ``reference_many`` a snapshot): it may run beside the control loop. Raises
-    :class:`InfeasibleError` when (28) fails and no re-plan fits."""
+    :class:`InfeasibleError` when (28) fails and no re-plan fits, :class:`UnflyableStartError`
+    if a direct re-plan was refused because the measured state alone breaks the bounds (the
+    core then levels the vehicle first: companion/recovery.py)."""
     cert = check_with_feedback(p, sit, replace(post, yaw_shift_max=0.0), post.yaw_free)
     if holds(cert):
         return Decision(False, "(28) holds with the feedback", (), cert, None, None)
@@ -164,16 +166,19 @@ def decide(
     why = f"(28) fails: {worst} short by {-cert.margins[worst]:.4g}"
     post = replace(post, grace_s=START_GRACE_S)  # from the measured state, maybe tilted
     failures: list[str] = []
+    unflyable = False
     for shift, pwm_grace in _rounds(post):
         options, why_not, stop_cert = _options(
             p, cfg, sit, goal_xyz, replace(post, yaw_shift_max=shift, pwm_grace_s=pwm_grace)
         )
         note = f"yaw shift {shift:.4f}, " if post.yaw_free else ""
-        failures += [f"{f} ({note}PWM grace {pwm_grace:.1f} s)" for f in why_not]
+        failures += [f"{k}: {e} ({note}PWM grace {pwm_grace:.1f} s)" for k, e in why_not.items()]
+        unflyable |= any(isinstance(e, UnflyableStartError) for e in why_not.values())
         if options:
             break
     else:
-        raise InfeasibleError(f"{why}; no re-plan is feasible ({'; '.join(failures)})")
+        error = UnflyableStartError if unflyable else InfeasibleError
+        raise error(f"{why}; no re-plan is feasible ({'; '.join(failures)})")
     arrival, strategy, segments, plan = min(options, key=lambda o: o[0])
     new = replace(plan.certificate, feedback=cert.feedback)
     from_measured = strategy is Strategy.DIRECT or cfg.stop is StopKind.LEAST_SNAP
@@ -198,17 +203,18 @@ def _rounds(post: Limits) -> tuple[tuple[float, float], ...]:
 
 def _options(
     p: ModelParams, cfg: ReplanConfig, sit: Situation, goal_xyz: np.ndarray, post: Limits
-) -> tuple[list[Option], list[str], Certificate | None]:
+) -> tuple[list[Option], dict[str, InfeasibleError], Certificate | None]:
     """The feasible re-plans under ``post`` (arrival, strategy, segments, plan), why the
-    others are not, and the least-snap stop's certificate if the paper's way is one."""
+    others are not (by strategy), and the least-snap stop's certificate if the paper's way
+    is one."""
     options: list[Option] = []
-    failures = []
+    failures: dict[str, InfeasibleError] = {}
     t_r = sit.t_r_s
     if cfg.strategy in (Strategy.AUTO, Strategy.DIRECT):
         try:
             plan = plan_from_state(p, t_r, sit.measured, goal_xyz, post, widen=True)
         except InfeasibleError as exc:
-            failures.append(f"direct: {exc}")
+            failures["direct"] = exc
         else:
             seg = (Segment(t_r, plan.trajectory),)
             options.append((plan.trajectory.t_end_s, Strategy.DIRECT, seg, plan))
@@ -217,7 +223,7 @@ def _options(
         try:
             arrival, segments, plan, stop_cert = _paper_way(p, cfg, sit, goal_xyz, post)
         except InfeasibleError as exc:
-            failures.append(f"paper: {exc}")
+            failures["paper"] = exc
         else:
             options.append((arrival, Strategy.PAPER, segments, plan))
     return options, failures, stop_cert
@@ -229,16 +235,31 @@ def _paper_way(
     """A stop, ``hold_s`` at rest, then the rest-to-rest plan under (30); the arrival, the
     segments, the plan and the least-snap stop's certificate (None for the damped stop)."""
     t_r = sit.t_r_s
-    stop: Trajectory | StoppingReference
-    stop_cert = None
-    if cfg.stop is StopKind.LEAST_SNAP:
-        stop_plan = plan_stop(p, t_r, sit.measured, post)
-        stop, stop_cert = stop_plan.trajectory, stop_plan.certificate
-        rest, t_r2 = stop.goal_xyz, stop.t_end_s + cfg.hold_s
-    else:
+    if cfg.stop is StopKind.DAMPED:
         now = sit.reference_now
-        stop = StoppingReference(t_r, now[0].copy(), now[1].copy(), cfg.stop_omega_radps)
-        rest, t_r2 = stop.rest_xyz, t_r + stop.settle_s() + cfg.hold_s
-    plan = plan_rest_to_rest(p, rest, goal_xyz, replace(post, grace_s=0.0), t_r2)
+        segments, plan = damped_stop(p, cfg, t_r, now[0].copy(), now[1].copy(), goal_xyz, post)
+        return plan.trajectory.t_end_s, segments, plan, None
+    stop_plan = plan_stop(p, t_r, sit.measured, post)
+    stop = stop_plan.trajectory
+    t_r2 = stop.t_end_s + cfg.hold_s
+    plan = plan_rest_to_rest(p, stop.goal_xyz, goal_xyz, replace(post, grace_s=0.0), t_r2)
     segments = (Segment(t_r, stop), Segment(t_r2, plan.trajectory))
-    return plan.trajectory.t_end_s, segments, plan, stop_cert
+    return plan.trajectory.t_end_s, segments, plan, stop_plan.certificate
+
+
+def damped_stop(
+    p: ModelParams,
+    cfg: ReplanConfig,
+    t_s: float,
+    p0_xyz: np.ndarray,
+    v0_xyz: np.ndarray,
+    goal_xyz: np.ndarray,
+    post: Limits,
+) -> tuple[tuple[Segment, ...], Plan]:
+    """The paper's temporary reference (Section 4.6) from ``p0_xyz``, ``v0_xyz`` at ``t_s``,
+    ``hold_s`` at rest, then the rest-to-rest plan under (30): the segments and the plan.
+    Raises :class:`InfeasibleError` if no plan from the rest point fits."""
+    stop = StoppingReference(t_s, p0_xyz, v0_xyz, cfg.stop_omega_radps)
+    t2 = t_s + stop.settle_s() + cfg.hold_s
+    plan = plan_rest_to_rest(p, stop.rest_xyz, goal_xyz, replace(post, grace_s=0.0), t2)
+    return (Segment(t_s, stop), Segment(t2, plan.trajectory)), plan

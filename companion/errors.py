@@ -7,3 +7,8 @@ class ConfigError(ValueError):
 
 class InfeasibleError(ValueError):
     """A planning request that no final time can satisfy; the message says why."""
+
+
+class UnflyableStartError(InfeasibleError):
+    """The measured state alone already needs more of a motor than its bounds give: no plan
+    can start from it (companion/recovery.py levels the vehicle first)."""

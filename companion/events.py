@@ -17,6 +17,7 @@ class EventKind(enum.Enum):
     FTC_ON = "ftc_on"  # compensation (31)-(34) applied from t_r
     CONTINUE = "continue"  # (28) holds over the remaining reference
     REPLAN = "replan"  # (28) fails (or the move had not started): a new reference
+    RECOVER = "recover"  # no plan can start from the state: level the vehicle first
     ESTIMATOR_RESET = "estimator_reset"
     CRASH = "crash"  # the crash rule fired: motors cut for the rest of the flight
     LINK_QUALITY = "link_quality"  # too poor to diagnose, or good enough again

@@ -25,6 +25,7 @@ PANELS = ("Height", "Pitch", "Position north", "Motor PWM", "Loss of effectivene
 MARKS = {
     "fault_detected": ("tab:orange", "orange: detected"),
     "fault_diagnosed": ("tab:red", "red dotted: diagnosed"),
+    "recover": ("tab:brown", "brown: level first"),
     "replan": ("tab:purple", "purple: re-plan"),
     "crash": ("k", "black: crash, motors cut"),
 }

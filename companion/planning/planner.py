@@ -12,7 +12,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from companion.errors import InfeasibleError
+from companion.errors import InfeasibleError, UnflyableStartError
 from companion.model import ModelParams
 from companion.planning.certificate import Certificate, certify
 from companion.planning.extrema import Extrema, enclosure, extrema
@@ -224,7 +224,7 @@ def _check_start(p: ModelParams, limits: Limits, initial: np.ndarray) -> None:
         outside = [i for i in range(4) if pwm0[i] > hi[i] or pwm0[i] < lo[i]]
         if np.any(excess[:-4] > 0.0) and outside:
             i = outside[0]
-            raise InfeasibleError(
+            raise UnflyableStartError(
                 f"the current state already needs PWM {pwm0[i]:.5f} on motor {i + 1}, outside its "
                 f"bounds [{lo[i]:.5f}, {hi[i]:.5f}]"
                 + (" with any yaw shift the plans may count on" if limits.yaw_free else "")

@@ -180,3 +180,56 @@ def test_searches_start_only_when_told_and_pass_on_what_they_raise() -> None:
         searches.shutdown()
         sys.setswitchinterval(switch)
     assert never.cancelled()  # shut down before it started: it never runs
+
+
+LEVELLED = """name = "levelled"
+duration_s = 20.0
+[vehicle]
+mass_kg = 1.4
+[mission]
+start_ned_m = [0.0, 0.0, -0.5]
+goal_ned_m = [-1.5, 0.0, -0.5]
+start_at_s = 5.0
+theta_max_deg = 30.0
+phi_max_deg = 30.0
+rho = 0.9
+[[faults]]
+motor = 1
+loss = 0.4
+at_s = 5.0
+[companion]
+mode = "ftc+replan"
+"""
+
+
+def test_levelling_first_with_every_answer_late(tmp_path: Path) -> None:
+    """A start no re-plan can leave (1.4 kg, 40 % on motor 1 as the 30 deg move starts;
+    tests/integration/test_replanning.py flies it inline over UDP), every search answered
+    0.1 s after it was asked: the levelling starts when the answer comes, the decision
+    after it runs beside the loop too, and the flight still ends at the goal."""
+    path = tmp_path / "levelled.toml"
+    path.write_text(LEVELLED)
+    held = HeldSearches()
+    core = CompanionCore(cs.load(path), searches=held)
+    plant = Plant(ss.load(path), np.random.default_rng(1))
+    events: list[Event] = []
+    asked_at: float | None = None
+    while plant.t_s < 20.0 - 1e-9:
+        m = plant.measure()
+        t = round(plant.t_s, 3)
+        x = state_vector(m.pos_xyz_m, m.vel_xyz_mps, m.euler_rad, m.rates_radps)
+        out = core.step(t, x)
+        events.extend(out.events)
+        if held.waiting and asked_at is None:
+            asked_at = t
+        if asked_at is not None and t >= asked_at + 0.1:
+            held.finish()
+            asked_at = None
+        plant.step(tuple(float(u) for u in out.pwm_norm))  # type: ignore[arg-type]
+    said = [
+        e for e in events if e.kind in (EventKind.RECOVER, EventKind.REPLAN, EventKind.CONTINUE)
+    ]
+    assert said[0].kind is EventKind.RECOVER and "in force 0.105s later]" in said[0].text, said
+    assert said[-1].kind is EventKind.REPLAN and "(levelled" in said[-1].text, said
+    assert core.crash.reason is None and core.replanned
+    assert np.linalg.norm(x[[0, 2, 4]] - [-1.5, 0.0, 0.5]) < 0.05  # at the goal (paper frame)

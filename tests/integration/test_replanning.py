@@ -222,3 +222,40 @@ def test_a_40_percent_loss_mid_move_gives_up_thrust_not_the_damaged_motor(
     assert max(shifts) > 0.0 and min(shifts) == 0.0
     assert sum(s > 0.0 for s in shifts) * PERIOD_S == pytest.approx(r["thrust_given_up_s"])
     assert rerun(log).identical  # the allocation's new stage replays exactly
+
+
+def test_a_vehicle_tilted_past_what_its_motor_holds_is_levelled_first(
+    sitl_factory: Any, tmp_path: Path
+) -> None:
+    """1.4 kg, 30 deg, 0.5 m up: motor 1 loses 40 % as the move starts. At t_r the vehicle
+    is pitched 38 deg and sinking, and the state alone needs more of motor 1 than it has:
+    no re-plan can start there. Continuing, it hit the ground (the crash rule fired; ftc
+    misses the goal too). Levelled first at the height it had, then stopped and re-planned
+    from where it is, it reaches the goal without touching the ground, motor 1 never at
+    its limit after t_r + 0.2 s."""
+    sc = fault_scenario(tmp_path, "[[faults]]\nmotor = 1\nloss = 0.4\nat_s = 5.0\n", 20.0)
+    log = tmp_path / "replan.mcap"
+    relay, r, _ = fly_through_relay(
+        sitl_factory, tmp_path, sc, "--mode", "ftc+replan", "--record", str(log), name="r"
+    )
+    assert relay is not None
+    assert r["goal_reached"] is True and not r["crashed"] and r["replanned"] is True
+    assert saturated_s(relay.commands, 1, r["t_r_s"] + 0.2) == 0.0
+    # The motors were never cut: every command after t_r keeps the vehicle up.
+    assert all(sum(pwm) > 4000 for t_us, pwm in relay.commands if t_us / 1e6 > r["t_r_s"])
+    said = [d for d in decisions(log) if d["kind"] in ("continue", "replan", "recover")]
+    assert [d["kind"] for d in said] == ["recover", "replan"], said
+    assert "the current state already needs PWM" in said[0]["text"]
+    assert said[0]["t_s"] == pytest.approx(r["t_r_s"])
+    assert "(levelled" in said[1]["text"] and said[1]["t_s"] > r["t_r_s"]
+    assert min(said[1]["certificate"]["margins"].values()) >= 0.0  # the plan under (30)
+    with open(log, "rb") as fh:
+        heights = [
+            -json.loads(m.data)["pos_ned_m"][2]
+            for _, _, m in make_reader(fh).iter_messages(topics=["/vehicle/state"])
+            if json.loads(m.data)["t_s"] > r["t_r_s"]
+        ]
+    assert 0.1 < min(heights) < 0.45  # it sank before it was level, but never to the ground
+    assert rerun(log).identical  # levelling and its decisions replay exactly
+    _, f, _ = fly_through_relay(sitl_factory, tmp_path, sc, "--mode", "ftc", name="f")
+    assert f["goal_reached"] is False

@@ -8,7 +8,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from numpy.polynomial import polynomial as Pn
 
-from companion.errors import InfeasibleError
+from companion.errors import InfeasibleError, UnflyableStartError
 from companion.model import ModelParams
 from companion.planning.extrema import extrema, extrema_reference
 from companion.planning.planner import REPLAN_XTOL_S, plan_from_state, violation
@@ -70,7 +70,8 @@ def test_start_beyond_the_bound_is_refused_with_the_reason() -> None:
     with pytest.raises(InfeasibleError, match="acceleration already exceeds"):
         plan_from_state(P, 0.0, start, GOAL, Limits(radians(15), radians(15)))
     start = moving_state(0.0, 0.0, 0.0, 150.0, 0.0)  # a large snap: motor 1 far above hover
-    with pytest.raises(InfeasibleError, match="motor 1, outside its bounds"):
+    # The start alone breaks a PWM bound: the type says so (the core levels the vehicle).
+    with pytest.raises(UnflyableStartError, match="motor 1, outside its bounds"):
         plan_from_state(P, 0.0, start, GOAL, Limits(radians(15), radians(15), 1.0, (0.7, 1, 1, 1)))
 
 

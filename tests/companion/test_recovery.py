@@ -1,0 +1,111 @@
+"""Level first (companion/recovery.py): the reference it flies, when it counts as level,
+and the decision that sends a flight there."""
+
+from dataclasses import replace
+from math import radians
+
+import numpy as np
+import pytest
+
+from companion.control import LqrWeights, design, forecast_feedback
+from companion.decision import Situation, decide
+from companion.errors import InfeasibleError, UnflyableStartError
+from companion.model import ModelParams
+from companion.planning.planner import plan_rest_to_rest
+from companion.planning.quadrotor import (
+    Limits,
+    feedforward_wrench,
+    reference_state,
+    reserve_share,
+    rho_for_hover,
+)
+from companion.recovery import LEVEL_RAD, LEVEL_RATE_RADPS, MIN_S, SINK_MPS, Recovery
+from companion.replan_config import ReplanConfig
+from companion.state import IDPH, IDTH, IPH, ITH, IVZ, IX, IY, IZ, N_STATES, VELOCITY
+
+P = ModelParams()
+
+
+def tilted(pitch_deg: float = 38.0) -> np.ndarray:
+    """A vehicle fallen behind its reference: moving, sinking, pitched and rolled."""
+    x = np.zeros(N_STATES)
+    x[IX], x[IY], x[IZ] = -0.14, 0.01, 0.44
+    x[VELOCITY] = (-1.16, 0.06, -0.39)
+    x[ITH], x[IDTH], x[IPH] = radians(-pitch_deg), radians(-60.0), radians(2.0)
+    return x
+
+
+def test_the_reference_follows_the_vehicle_level_at_the_held_height() -> None:
+    rec = Recovery(5.0, 0.5)
+    x = tilted()
+    d = rec.reference(x)
+    np.testing.assert_array_equal(d[0], [x[IX], x[IY], 0.5])
+    np.testing.assert_array_equal(d[1], [x[VELOCITY][0], x[VELOCITY][1], 0.0])
+    assert not d[2:].any()  # no acceleration: the reference is level
+    xr = reference_state(P, d)
+    assert xr[ITH] == 0.0 and xr[IPH] == 0.0 and xr[IX] == x[IX] and xr[IZ] == 0.5
+    # The feed-forward is hover: the LQR's work is the attitude and the height alone.
+    np.testing.assert_allclose(feedforward_wrench(P, d)[1:], 0.0, atol=1e-12)
+
+
+def test_level_needs_attitude_rates_no_sinking_and_time() -> None:
+    rec = Recovery(5.0, 0.5)
+    x = np.zeros(N_STATES)
+    x[IZ] = 0.3
+    assert rec.level(5.0 + 1.5 * MIN_S, x)
+    assert not rec.level(5.0 + 0.5 * MIN_S, x)
+    for i, bad in (
+        (ITH, 1.01 * LEVEL_RAD),
+        (IPH, -1.01 * LEVEL_RAD),
+        (IDTH, 1.01 * LEVEL_RATE_RADPS),
+        (IDPH, -1.01 * LEVEL_RATE_RADPS),
+        (IVZ, -1.01 * SINK_MPS),
+    ):
+        y = x.copy()
+        y[i] = bad
+        assert not rec.level(6.0, y), i
+    assert not replace(rec, holding=True).level(6.0, x)
+
+
+def test_the_papers_stop_starts_at_the_held_height() -> None:
+    p0, v0 = Recovery(5.0, 0.5).stop_from(tilted())
+    np.testing.assert_array_equal(p0, [-0.14, 0.01, 0.5])
+    np.testing.assert_array_equal(v0, [-1.16, 0.06, 0.0])
+
+
+def situation(x: np.ndarray, t_r: float, limits: Limits) -> Situation:
+    """At t_r in the middle of a 30 deg move, the vehicle in state ``x`` (paper frame)."""
+    traj = plan_rest_to_rest(P, np.array([0.0, 0.0, 0.5]), GOAL, limits, 5.0).trajectory
+    g = P.gravity_mps2
+    measured = np.zeros((5, 3))
+    measured[0], measured[1] = x[[IX, IY, IZ]], x[VELOCITY]
+    measured[2, 0], measured[3, 0] = g * x[ITH], g * x[IDTH]
+    measured[2, 1] = -g * x[IPH]
+    err = np.zeros(N_STATES)
+    fc = forecast_feedback(P, design(P, LqrWeights()), err, np.zeros(4), 3.0, 0.01)
+    return Situation(t_r, measured, traj.derivs(t_r), traj, traj.derivs_many, fc)
+
+
+GOAL = np.array([-1.5, 0.0, 0.5])
+
+
+def test_a_start_that_breaks_the_damaged_motors_bound_asks_for_levelling() -> None:
+    """Pitched 38 deg and pitching on: the start alone needs more of motor 1 (40 % lost)
+    than it has, so no re-plan can start there, and the error says so by its type."""
+    nominal = Limits(radians(30), radians(30), 0.9)
+    damaged = replace(nominal, gamma=(0.6, 1.0, 1.0, 1.0))
+    cfg = ReplanConfig()
+    post = replace(  # as the mission makes them (Mission.limits), with the yaw-last shift
+        reserve_share(P, rho_for_hover(P, damaged), cfg.pwm_reserve),
+        tilt=True,
+        yaw_shift_max=cfg.yaw_shift_share * P.pwm_max_norm,
+    )
+    with pytest.raises(UnflyableStartError, match="current state already needs PWM"):
+        decide(P, cfg, situation(tilted(), 5.485, nominal), GOAL, post)
+    # Level, the same vehicle is no such case: whatever the decision, not that error.
+    level = tilted(0.0)
+    level[IDTH] = 0.0
+    try:
+        decide(P, cfg, situation(level, 5.485, nominal), GOAL, post)
+    except InfeasibleError as exc:
+        assert not isinstance(exc, UnflyableStartError), exc
