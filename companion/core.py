@@ -188,7 +188,9 @@ class CompanionCore:
         if self._recovery is not None:  # level first: the reference follows the vehicle
             events.extend(self._recover(t_s, x))
             rec = self._recovery
-            derivs = self.mission.reference_at(t_s) if rec is None else rec.reference(x)
+            derivs = (
+                self.mission.reference_at(t_s) if rec is None else rec.reference(x, p.gravity_mps2)
+            )
             x_ref = reference_state(p, derivs)
             wrench_ff = feedforward_wrench(p, derivs)
         xc, x_ref_c, ff_c = self._control_frame(x, derivs, x_ref, wrench_ff)

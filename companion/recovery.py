@@ -8,8 +8,9 @@ reference the vehicle cannot fly, with a tilt it cannot hold, until it falls (tw
 re-planning sweep's 40 % flights on the 1.4 kg vehicle, 0.5 m up, did).
 
 Instead the companion first levels the vehicle and stops its fall. The reference follows
-the vehicle horizontally (its measured position and velocity, no acceleration) at the
-height the reference had at t_r, so the LQR's only work is the attitude and the height,
+the vehicle horizontally (its measured position and velocity) at the height the reference
+had at t_r, tilted as the vehicle is but never more than :data:`LEVEL_STEP_RAD` from it
+towards level, so the LQR's only work is the attitude, a step at a time, and the height,
 and the yaw-last allocation gives up yaw torque as freely as it must (a weak motor leaves
 little else). Once the vehicle is level (pitch and roll within :data:`LEVEL_RAD`, their
 rates within :data:`LEVEL_RATE_RADPS`) and no longer sinking, the decision runs again from
@@ -27,8 +28,9 @@ from math import radians
 import numpy as np
 
 from companion.planning.profile import N_BC
-from companion.state import IDPH, IDTH, IPH, ITH, IVZ, IX, IY, VELOCITY
+from companion.state import IDPH, IDTH, IPH, IPS, ITH, IVZ, IX, IY, VELOCITY
 
+LEVEL_STEP_RAD = radians(20.0)  # the most pitch or roll error the levelling asks at once
 LEVEL_RAD = radians(5.0)  # pitch and roll within this count as level
 LEVEL_RATE_RADPS = radians(10.0)  # and their rates within this
 SINK_MPS = 0.1  # sinking slower than this counts as no longer falling
@@ -43,12 +45,21 @@ class Recovery:
     height_m: float
     holding: bool = False  # no plan fitted after it: level where it is, no more deciding
 
-    def reference(self, x: np.ndarray) -> np.ndarray:
+    def reference(self, x: np.ndarray, gravity_mps2: float) -> np.ndarray:
         """Flat-output derivatives (5, 3): the vehicle's horizontal position and velocity
-        as measured, no acceleration (so no tilt), and the held height at rest."""
+        as measured, and the held height at rest. Its tilt is the vehicle's brought to
+        within :data:`LEVEL_STEP_RAD` of it, towards level (none once the vehicle is within
+        that): the acceleration of (41), ``g (theta, -phi)`` in the heading frame, turned
+        by the yaw. The LQR, linear about hover, is never asked to undo a large tilt at
+        once, whose torque it would then have to brake with the damaged motor."""
         d = np.zeros((N_BC, 3))
         d[0, 0], d[0, 1], d[0, 2] = x[IX], x[IY], self.height_m
         d[1, :2] = x[VELOCITY][:2]
+        theta = x[ITH] - np.clip(x[ITH], -LEVEL_STEP_RAD, LEVEL_STEP_RAD)
+        phi = x[IPH] - np.clip(x[IPH], -LEVEL_STEP_RAD, LEVEL_STEP_RAD)
+        c, s = np.cos(x[IPS]), np.sin(x[IPS])
+        ax, ay = gravity_mps2 * theta, -gravity_mps2 * phi  # heading frame
+        d[2, 0], d[2, 1] = c * ax - s * ay, s * ax + c * ay
         return d
 
     def level(self, t_s: float, x: np.ndarray) -> bool:

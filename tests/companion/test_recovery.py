@@ -10,6 +10,7 @@ import pytest
 from companion.control import LqrWeights, design, forecast_feedback
 from companion.decision import Situation, decide
 from companion.errors import InfeasibleError, UnflyableStartError
+from companion.heading import to_heading_frame
 from companion.model import ModelParams
 from companion.planning.planner import plan_rest_to_rest
 from companion.planning.quadrotor import (
@@ -19,9 +20,16 @@ from companion.planning.quadrotor import (
     reserve_share,
     rho_for_hover,
 )
-from companion.recovery import LEVEL_RAD, LEVEL_RATE_RADPS, MIN_S, SINK_MPS, Recovery
+from companion.recovery import (
+    LEVEL_RAD,
+    LEVEL_RATE_RADPS,
+    LEVEL_STEP_RAD,
+    MIN_S,
+    SINK_MPS,
+    Recovery,
+)
 from companion.replan_config import ReplanConfig
-from companion.state import IDPH, IDTH, IPH, ITH, IVZ, IX, IY, IZ, N_STATES, VELOCITY
+from companion.state import IDPH, IDTH, IPH, IPS, ITH, IVZ, IX, IY, IZ, N_STATES, VELOCITY
 
 P = ModelParams()
 
@@ -35,17 +43,33 @@ def tilted(pitch_deg: float = 38.0) -> np.ndarray:
     return x
 
 
-def test_the_reference_follows_the_vehicle_level_at_the_held_height() -> None:
+def test_the_reference_follows_the_vehicle_at_the_held_height() -> None:
     rec = Recovery(5.0, 0.5)
     x = tilted()
-    d = rec.reference(x)
+    d = rec.reference(x, P.gravity_mps2)
     np.testing.assert_array_equal(d[0], [x[IX], x[IY], 0.5])
     np.testing.assert_array_equal(d[1], [x[VELOCITY][0], x[VELOCITY][1], 0.0])
-    assert not d[2:].any()  # no acceleration: the reference is level
+    assert not d[3:].any()  # no jerk or snap: the reference asks no rotation of its own
     xr = reference_state(P, d)
-    assert xr[ITH] == 0.0 and xr[IPH] == 0.0 and xr[IX] == x[IX] and xr[IZ] == 0.5
-    # The feed-forward is hover: the LQR's work is the attitude and the height alone.
-    np.testing.assert_allclose(feedforward_wrench(P, d)[1:], 0.0, atol=1e-12)
+    assert xr[IX] == x[IX] and xr[IZ] == 0.5
+    # Pitched 38 deg, the reference is pitched 18: 20 deg (LEVEL_STEP_RAD) towards level.
+    assert xr[ITH] == pytest.approx(x[ITH] + LEVEL_STEP_RAD)
+    assert xr[IPH] == 0.0  # rolled 2 deg, within the step: level
+    np.testing.assert_allclose(feedforward_wrench(P, d)[1:], 0.0, atol=1e-12)  # no torque
+
+
+def test_the_references_tilt_is_the_vehicles_in_its_heading_frame() -> None:
+    """Turned 120 deg (the levelling gives up yaw), the tilt the reference asks is still
+    the vehicle's pitch and roll brought towards level, in the frame the LQR works in."""
+    x = tilted(-30.0)
+    x[IPH], x[IPS] = radians(25.0), radians(120.0)
+    d = Recovery(5.0, 0.5).reference(x, P.gravity_mps2)
+    _, dh = to_heading_frame(x, d)
+    xr = reference_state(P, dh)
+    assert xr[ITH] == pytest.approx(x[ITH] - LEVEL_STEP_RAD)
+    assert xr[IPH] == pytest.approx(x[IPH] - LEVEL_STEP_RAD)
+    level = tilted(10.0)  # within the step of level: a level reference
+    assert not Recovery(5.0, 0.5).reference(level, P.gravity_mps2)[2].any()
 
 
 def test_level_needs_attitude_rates_no_sinking_and_time() -> None:
