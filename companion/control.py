@@ -138,8 +138,9 @@ class LqrController:
 
 
 def saturate(pwm: np.ndarray, pwm_max: float) -> tuple[np.ndarray, np.ndarray]:
-    """Clip to [0, pwm_max]; returns the clipped PWM and which motors were clipped."""
-    clipped = np.clip(pwm, 0.0, pwm_max)
+    """Clip to [0, pwm_max]; returns the clipped PWM and which motors were clipped.
+    (Plain floats: for four values numpy's per-call cost is the whole; clipping is exact.)"""
+    clipped = np.array([min(max(u, 0.0), pwm_max) for u in np.asarray(pwm, float).tolist()])
     return clipped, clipped != pwm
 
 

@@ -178,13 +178,11 @@ class CompanionCore:
         derivs, started = self.mission.reference(t_s)
         events.extend(started)
         x_ref = reference_state(p, derivs)
-        wrench_ff = feedforward_wrench(p, derivs)
         due = self._due_diagnosis(t_s)
         if due is not None:  # t_r: compensate, hand over, decide on the reference
             events.extend(self._reconfigure(t_s, due, x, derivs))
             derivs = self.mission.reference_at(t_s)
             x_ref = reference_state(p, derivs)
-            wrench_ff = feedforward_wrench(p, derivs)
         if self._recovery is not None:  # level first: the reference follows the vehicle
             events.extend(self._recover(t_s, x))
             rec = self._recovery
@@ -192,8 +190,7 @@ class CompanionCore:
                 self.mission.reference_at(t_s) if rec is None else rec.reference(x, p.gravity_mps2)
             )
             x_ref = reference_state(p, derivs)
-            wrench_ff = feedforward_wrench(p, derivs)
-        xc, x_ref_c, ff_c = self._control_frame(x, derivs, x_ref, wrench_ff)
+        xc, x_ref_c, ff_c = self._control_frame(x, derivs, x_ref)
         terms = self.controller.nominal(xc, x_ref_c, ff_c)
         pwm_cmd = terms.pwm_nom
         yaw_shift = thrust_shift = 0.0
@@ -354,12 +351,13 @@ class CompanionCore:
         return events
 
     def _control_frame(
-        self, x: np.ndarray, derivs: np.ndarray, x_ref: np.ndarray, wrench_ff: np.ndarray
+        self, x: np.ndarray, derivs: np.ndarray, x_ref: np.ndarray
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """State, reference state and feed-forward as the LQR takes them: turned into the
-        heading frame while the yaw-last allocation lets the vehicle yaw."""
+        """State, reference state ``x_ref`` (of ``derivs``) and the feed-forward (44) as the
+        LQR takes them: turned into the heading frame while the yaw-last allocation lets
+        the vehicle yaw."""
         if not self._yaw_last:
-            return x, x_ref, wrench_ff
+            return x, x_ref, feedforward_wrench(self.params, derivs)
         xh, dh = to_heading_frame(x, derivs)
         return xh, reference_state(self.params, dh), feedforward_wrench(self.params, dh)
 
@@ -370,9 +368,7 @@ class CompanionCore:
         p = self.params
         target = mixer(p) @ (np.asarray(self.gamma_hat) * self._last_pwm)
         yaw = float(self.controller.xi[YAW_INTEGRATOR])
-        xc, x_ref, ff = self._control_frame(
-            x, derivs, reference_state(p, derivs), feedforward_wrench(p, derivs)
-        )
+        xc, x_ref, ff = self._control_frame(x, derivs, reference_state(p, derivs))
         self.controller.retarget(xc, x_ref, ff, target)
         if self._yaw_last:
             # Yaw is not handed over: what the fault did to yaw before t_r (the yaw torque of
@@ -395,9 +391,7 @@ class CompanionCore:
         of a recovery (its answer failing, the paper's stop follows from ``x``)."""
         mission, p = self.mission, self.params
         horizon = min(max(mission.rest_at_s() - t_s, 0.0) + FORECAST_SETTLE_S, FORECAST_MAX_S)
-        xc, x_ref, _ = self._control_frame(
-            x, derivs, reference_state(p, derivs), feedforward_wrench(p, derivs)
-        )
+        xc, x_ref, _ = self._control_frame(x, derivs, reference_state(p, derivs))
         situation = Situation(
             t_s,
             measured_flat_state(p, x),

@@ -17,6 +17,8 @@ def pwm_norm_to_us(pwm_norm: np.ndarray, pwm_max: float) -> list[int]:
 
 
 def quantize(pwm_norm: np.ndarray, pwm_max: float) -> np.ndarray:
-    """The normalised PWM the plant will actually apply after the microsecond rounding."""
-    us = np.asarray(pwm_norm_to_us(pwm_norm, pwm_max), dtype=float)
-    return pwm_max * (us - PWM_MIN_US) / PWM_SPAN_US
+    """The normalised PWM the plant will actually apply after the microsecond rounding
+    (plain floats, the same operations in the same order as numpy's element by element)."""
+    return np.array(
+        [pwm_max * (us - PWM_MIN_US) / PWM_SPAN_US for us in pwm_norm_to_us(pwm_norm, pwm_max)]
+    )

@@ -29,13 +29,16 @@ class MotorLag:
         self.thrust_n = np.full(4, p.mass_kg * p.gravity_mps2 / 4.0)  # starts at hover
 
     def advance(self, pwm_norm: np.ndarray, dt_s: float) -> np.ndarray:
-        """Hold ``pwm_norm`` for ``dt_s``; returns the mean thrust over the period and advances."""
-        target = self.p.thrust_gain_n * np.asarray(pwm_norm, dtype=float)
+        """Hold ``pwm_norm`` for ``dt_s``; returns the mean thrust over the period and advances.
+        (Plain floats, numpy's element-by-element operations in the same order.)"""
+        k = self.p.thrust_gain_n
         wdt = self.p.motor_bandwidth_radps * dt_s
         a = exp(-wdt)
-        mean = target + (self.thrust_n - target) * (1.0 - a) / wdt
-        self.thrust_n = target + (self.thrust_n - target) * a
-        return mean
+        targets = [k * float(u) for u in np.asarray(pwm_norm, dtype=float).tolist()]
+        now = self.thrust_n.tolist()
+        mean = [t + (f - t) * (1.0 - a) / wdt for t, f in zip(targets, now, strict=True)]
+        self.thrust_n = np.array([t + (f - t) * a for t, f in zip(targets, now, strict=True)])
+        return np.array(mean)
 
 
 def predict_outputs(

@@ -70,7 +70,6 @@ class RandomWalkUKF:
         n = points.n
         self.hx = hx
         self.Wm, self.Wc = points.weights()
-        self._Wc_diag = np.diag(self.Wc)  # unscented_transform's np.diag(Wc)
         self._Wc_col = self.Wc[:, None]
         self._scale = points.lambda_ + n  # as filterpy's sigma_points computes it
         self._potrf = get_lapack_funcs(("potrf",), (np.zeros((n, n)),))[0]
@@ -105,15 +104,38 @@ class RandomWalkUKF:
         sigmas_h = self.hx(self.sigmas_f, **hx_args)
         zp = np.dot(self.Wm, sigmas_h)
         y_h = sigmas_h - zp[np.newaxis, :]
-        S = np.dot(y_h.T, np.dot(self._Wc_diag, y_h))
+        S = np.dot(y_h.T, self._Wc_col * y_h)  # = np.dot(np.diag(Wc), y_h) exactly
         S += self.R
-        self.SI = np.linalg.inv(S)
+        self.SI = inverse(S)
         dx = self.sigmas_f - self.x
         dz = sigmas_h - zp
         K = (self._Wc_col * dx).T @ dz @ self.SI
         self.y = z - zp
         self.x = self.x + K @ self.y
         self.P = self.P - K @ S @ K.T
+
+
+_INV: Callable[..., np.ndarray] | None
+try:  # numpy.linalg.inv's own gufunc, without the wrapper's type checks and errstate
+    from numpy.linalg import _umath_linalg
+
+    _INV = _umath_linalg.inv
+except (ImportError, AttributeError):  # pragma: no cover - another numpy layout
+    _INV = None
+
+
+def inverse(S: np.ndarray) -> np.ndarray:
+    """``np.linalg.inv`` of a float64 square matrix: the same LAPACK call, so the same
+    result bit for bit, at 2.4 us instead of 5.9. A singular ``S`` raises ``LinAlgError``
+    as ``np.linalg.inv`` does (after numpy's "invalid value" warning: the wrapper's errstate
+    that turns it into the error costs as much again, for a case the UKF's S, at least R,
+    never is)."""
+    if _INV is None:  # pragma: no cover
+        return np.linalg.inv(S)
+    out: np.ndarray = _INV(S, signature="d->d")
+    if not np.isfinite(out).all():
+        raise np.linalg.LinAlgError("Singular matrix")
+    return out
 
 
 def _random_walk(sigmas: np.ndarray, dt: float) -> np.ndarray:
