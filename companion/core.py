@@ -22,7 +22,7 @@ from companion.control import (
     forecast_feedback,
     saturate,
 )
-from companion.decision import Decision, Situation, damped_stop, decide
+from companion.decision import Decision, Segment, Situation, damped_stop, decide
 from companion.errors import InfeasibleError, UnflyableStartError
 from companion.events import Event, EventKind
 from companion.fdd.diagnosis import Diagnoser, Diagnosis, Phase
@@ -40,6 +40,7 @@ from companion.requests import GoTo, Land, Request, SetParam, StartRoute, Termin
 from companion.safety import CrashDetector
 from companion.scenario import CompanionScenario, Mode
 from companion.state import IDPH, IDPS, IDTH, IPH, IPS, ITH, IZ, POSITION, VELOCITY
+from companion.stopping import StoppingReference
 from companion.tunables import BY_NAME
 
 COMPENSATING = (Mode.FTC, Mode.FTC_REPLAN)
@@ -108,7 +109,7 @@ class _Search:
     integrators_at_tr: np.ndarray
     revision: int  # the mission's reference it was made on
     future: Future[Decision]
-    levelled: np.ndarray | None = None  # the state it was asked on, after a recovery
+    levelled: bool = False  # asked at the end of a recovery (failing: the paper's stop)
 
 
 class CompanionCore:
@@ -183,12 +184,11 @@ class CompanionCore:
             events.extend(self._reconfigure(t_s, due, x, derivs))
             derivs = self.mission.reference_at(t_s)
             x_ref = reference_state(p, derivs)
+        if self._recovery is not None and self.motors_stopped:
+            self._recovery = None  # nothing left to level
         if self._recovery is not None:  # level first: the reference follows the vehicle
             events.extend(self._recover(t_s, x))
-            rec = self._recovery
-            derivs = (
-                self.mission.reference_at(t_s) if rec is None else rec.reference(x, p.gravity_mps2)
-            )
+            derivs = self._flown(t_s, x)
             x_ref = reference_state(p, derivs)
         xc, x_ref_c, ff_c = self._control_frame(x, derivs, x_ref)
         terms = self.controller.nominal(xc, x_ref_c, ff_c)
@@ -331,8 +331,9 @@ class CompanionCore:
         self._search = None  # a search for the diagnosis before is out of date
         integrators_at_tr = self.controller.xi.copy()
         if self.scenario.bumpless:
-            # The feedback has already been fighting the fault; hand over without a jump.
-            self._hand_over(x, derivs)
+            # The feedback has already been fighting the fault; hand over without a jump
+            # (on the reference being flown: while levelling, the levelling's).
+            self._hand_over(x, self._flown(t_s, x) if self._recovery is not None else derivs)
         gamma = ", ".join(f"{g:.2f}" for g in d.gamma)
         events = [Event(t_s, EventKind.FTC_ON, f"FTC on: gamma_hat {gamma}")]
         if self.mode is not Mode.FTC_REPLAN:
@@ -388,7 +389,7 @@ class CompanionCore:
         feedback is forecast here, from the error in the frame the LQR works in; the
         decision runs here too, or beside the loop (``searches``) on a snapshot of the
         reference, and :meth:`_conclude` takes its answer. ``levelled``: asked at the end
-        of a recovery (its answer failing, the paper's stop follows from ``x``)."""
+        of a recovery (its answer failing, the paper's stop follows)."""
         mission, p = self.mission, self.params
         horizon = min(max(mission.rest_at_s() - t_s, 0.0) + FORECAST_SETTLE_S, FORECAST_MAX_S)
         xc, x_ref, _ = self._control_frame(x, derivs, reference_state(p, derivs))
@@ -404,11 +405,10 @@ class CompanionCore:
         )
         post = mission.limits()
         args = (p, self.scenario.replan, situation, mission.target_xyz.copy(), post)
-        asked_on = x.copy() if levelled else None
         if self.searches is not None:
             running = self.searches.submit(decide, *args)
             self._search = _Search(
-                t_s, post, integrators_at_tr, mission.revision, running, asked_on
+                t_s, post, integrators_at_tr, mission.revision, running, levelled
             )
             return []
         future: Future[Decision] = Future()
@@ -416,7 +416,7 @@ class CompanionCore:
             future.set_result(decide(*args))
         except InfeasibleError as exc:
             future.set_exception(exc)
-        asked = _Search(t_s, post, integrators_at_tr, mission.revision, future, asked_on)
+        asked = _Search(t_s, post, integrators_at_tr, mission.revision, future, levelled)
         return [self._conclude(t_s, asked)]
 
     def _conclude(self, t_s: float, done: _Search) -> Event:
@@ -436,8 +436,8 @@ class CompanionCore:
         try:
             dec = done.future.result()
         except InfeasibleError as exc:
-            if done.levelled is not None:
-                return self._stop_levelled(done.t_r_s, done.levelled, f"{exc}{late}")
+            if done.levelled:
+                return self._stop_next(t_s, f"no re-plan fits ({exc}){late}")
             if isinstance(exc, UnflyableStartError):
                 return self._start_recovery(t_s, done, f"{exc}{late}")
             return Event(t_s, EventKind.CONTINUE, f"continue (no feasible re-plan): {exc}{late}")
@@ -445,6 +445,8 @@ class CompanionCore:
             if not late:
                 raise
             why = f"{type(exc).__name__}: {exc}"
+            if done.levelled:
+                return self._stop_next(t_s, f"decision failed ({why}){late}")
             return Event(t_s, EventKind.CONTINUE, f"decision failed ({why}){late}")
         self._recovery = None
         c = dec.certificate
@@ -485,44 +487,63 @@ class CompanionCore:
             t_s, EventKind.RECOVER, f"recover: level and hold {height:.2f} m first ({why})"
         )
 
+    def _flown(self, t_s: float, x: np.ndarray) -> np.ndarray:
+        """The reference flown now: the levelling's while it lasts, else the mission's."""
+        rec = self._recovery
+        if rec is None:
+            return self.mission.reference_at(t_s)
+        return rec.reference(x, self.params.gravity_mps2, turned=self._yaw_last)
+
     def _recover(self, t_s: float, x: np.ndarray) -> list[Event]:
         """While levelling: once level, decide again from here, or (spinning faster than
-        the yaw limit) take the paper's stop from here."""
+        the yaw limit, or no re-plan fitting) take the paper's stop from here."""
         rec = self._recovery
         assert rec is not None
-        if self._search is not None or not rec.level(t_s, x):
+        if self._search is not None:
             return []
-        if abs(x[IDPS]) >= self._yaw_limit_rad:
+        if rec.stop_why is None and not rec.level(t_s, x):
+            return []
+        if rec.stop_why is None and abs(x[IDPS]) >= self._yaw_limit_rad:
             return [self._stop_levelled(t_s, x, f"spinning at {math.degrees(x[IDPS]):.0f} deg/s")]
-        derivs = self.mission.reference_at(t_s)
-        return self._decide(t_s, x, derivs, self.controller.xi.copy(), levelled=True)
+        events: list[Event] = []
+        if rec.stop_why is None:
+            derivs = self.mission.reference_at(t_s)
+            events = self._decide(t_s, x, derivs, self.controller.xi.copy(), levelled=True)
+        rec = self._recovery
+        if rec is not None and rec.stop_why is not None and self._search is None:
+            events.append(self._stop_levelled(t_s, x, rec.stop_why))
+        return events
+
+    def _stop_next(self, t_s: float, why: str) -> Event:
+        """The decision after a recovery found nothing: the paper's stop comes next, from
+        the state of the period it is taken in."""
+        assert self._recovery is not None
+        self._recovery = replace(self._recovery, stop_why=why)
+        return Event(t_s, EventKind.CONTINUE, f"levelled: {why}; the paper's stop follows")
 
     def _stop_levelled(self, t_s: float, x: np.ndarray, why: str) -> Event:
         """After a recovery with no re-plan: the paper's stop from the state ``x`` at
-        ``t_s`` at the held height, the hold, the rest-to-rest plan under (30). If even
-        that does not fit, the vehicle stays level where it is."""
+        ``t_s`` at the held height, the hold, the rest-to-rest plan under (30); if no plan
+        fits from the rest point, the stop alone (the vehicle then holds where it rests)."""
         rec = self._recovery
         assert rec is not None
         mission = self.mission
         p0, v0 = rec.stop_from(x)
-        try:
-            segments, plan = damped_stop(
-                self.params,
-                self.scenario.replan,
-                t_s,
-                p0,
-                v0,
-                mission.target_xyz.copy(),
-                mission.limits(),
-            )
-        except InfeasibleError as exc:
-            self._recovery = replace(rec, holding=True)
-            return Event(t_s, EventKind.CONTINUE, f"levelled, holding: no plan fits ({exc}); {why}")
+        cfg = self.scenario.replan
         self._recovery = None
         self._spinning_stop = abs(x[IDPS]) >= self._yaw_limit_rad
-        mission.replace_from(t_s, segments)
         self.replanned = True
-        self._t_frep_s = plan.certificate.t_f_s
+        try:
+            segments, plan = damped_stop(
+                self.params, cfg, t_s, p0, v0, mission.target_xyz.copy(), mission.limits()
+            )
+        except InfeasibleError as exc:
+            stop = StoppingReference(t_s, p0, v0, cfg.stop_omega_radps)
+            mission.replace_from(t_s, (Segment(t_s, stop),))
+            return Event(t_s, EventKind.REPLAN, f"re-plan (levelled, stop only): {why}; {exc}")
+        mission.replace_from(t_s, segments)
+        if not mission.pending:  # as in _conclude: a hold's re-plan is not the move's
+            self._t_frep_s = plan.certificate.t_f_s
         return Event(
             t_s,
             EventKind.REPLAN,
@@ -569,6 +590,13 @@ class CompanionCore:
         if self.motors_stopped:
             why = self.cut or "crashed"
             return Event(t_s, EventKind.REQUEST_REFUSED, f"refused: motors stopped ({why})")
+        if self._recovery is not None:
+            return Event(
+                t_s,
+                EventKind.REQUEST_REFUSED,
+                "refused: levelling the vehicle first (no plan can start from its state); "
+                "ask again once it is level",
+            )
         if isinstance(req, GoTo):
             return self.mission.new_goal(t_s, req.goal_ned_m)
         if isinstance(req, Land):

@@ -43,31 +43,32 @@ class Recovery:
 
     t0_s: float
     height_m: float
-    holding: bool = False  # no plan fitted after it: level where it is, no more deciding
+    stop_why: str | None = None  # the decision after it found nothing: take the stop, and why
 
-    def reference(self, x: np.ndarray, gravity_mps2: float) -> np.ndarray:
+    def reference(self, x: np.ndarray, gravity_mps2: float, turned: bool = True) -> np.ndarray:
         """Flat-output derivatives (5, 3): the vehicle's horizontal position and velocity
         as measured, and the held height at rest. Its tilt is the vehicle's brought to
         within :data:`LEVEL_STEP_RAD` of it, towards level (none once the vehicle is within
         that): the acceleration of (41), ``g (theta, -phi)`` in the heading frame, turned
-        by the yaw. The LQR, linear about hover, is never asked to undo a large tilt at
-        once, whose torque it would then have to brake with the damaged motor."""
+        by the yaw when the LQR works in that frame (``turned``, the yaw-last allocation;
+        without it the LQR takes psi = 0). The LQR, linear about hover, is never asked to
+        undo a large tilt at once, whose torque it would then have to brake with the
+        damaged motor."""
         d = np.zeros((N_BC, 3))
         d[0, 0], d[0, 1], d[0, 2] = x[IX], x[IY], self.height_m
         d[1, :2] = x[VELOCITY][:2]
         theta = x[ITH] - np.clip(x[ITH], -LEVEL_STEP_RAD, LEVEL_STEP_RAD)
         phi = x[IPH] - np.clip(x[IPH], -LEVEL_STEP_RAD, LEVEL_STEP_RAD)
-        c, s = np.cos(x[IPS]), np.sin(x[IPS])
+        psi = x[IPS] if turned else 0.0
+        c, s = np.cos(psi), np.sin(psi)
         ax, ay = gravity_mps2 * theta, -gravity_mps2 * phi  # heading frame
         d[2, 0], d[2, 1] = c * ax - s * ay, s * ax + c * ay
         return d
 
     def level(self, t_s: float, x: np.ndarray) -> bool:
-        """Level, not sinking, and at least :data:`MIN_S` into the recovery (never while
-        ``holding``)."""
+        """Level, not sinking, and at least :data:`MIN_S` into the recovery."""
         return bool(
-            not self.holding
-            and t_s - self.t0_s >= MIN_S
+            t_s - self.t0_s >= MIN_S
             and abs(x[ITH]) < LEVEL_RAD
             and abs(x[IPH]) < LEVEL_RAD
             and abs(x[IDTH]) < LEVEL_RATE_RADPS

@@ -223,7 +223,7 @@ class FaultEstimator:
                 self.ukf.predict()
                 self.ukf.update(observation(x), x=self._prev_x, thrust=self._thrust_mean)
                 self._condition()
-            except (np.linalg.LinAlgError, FloatingPointError, ValueError) as exc:
+            except (np.linalg.LinAlgError, FloatingPointError, ValueError, RuntimeWarning) as exc:
                 reset = f"{type(exc).__name__}: {exc}"[:120]
             if reset is None and not (
                 np.isfinite(self.ukf.x).all() and np.isfinite(self.ukf.P).all()

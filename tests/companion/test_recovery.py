@@ -88,7 +88,6 @@ def test_level_needs_attitude_rates_no_sinking_and_time() -> None:
         y = x.copy()
         y[i] = bad
         assert not rec.level(6.0, y), i
-    assert not replace(rec, holding=True).level(6.0, x)
 
 
 def test_the_papers_stop_starts_at_the_held_height() -> None:
@@ -133,3 +132,12 @@ def test_a_start_that_breaks_the_damaged_motors_bound_asks_for_levelling() -> No
         decide(P, cfg, situation(level, 5.485, nominal), GOAL, post)
     except InfeasibleError as exc:
         assert not isinstance(exc, UnflyableStartError), exc
+
+
+def test_without_the_heading_frame_the_tilt_is_not_turned() -> None:
+    """With the paper's allocation the LQR takes psi = 0: the reference's tilt is the
+    vehicle's pitch and roll as they are, whatever the yaw."""
+    x = tilted()
+    x[IPS] = radians(90.0)
+    xr = reference_state(P, Recovery(5.0, 0.5).reference(x, P.gravity_mps2, turned=False))
+    assert xr[ITH] == pytest.approx(x[ITH] + LEVEL_STEP_RAD) and xr[IPH] == 0.0

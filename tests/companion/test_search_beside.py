@@ -17,7 +17,7 @@ from companion import scenario as cs
 from companion.core import CompanionCore
 from companion.errors import InfeasibleError
 from companion.events import Event, EventKind
-from companion.requests import Land
+from companion.requests import Land, Terminate
 from companion.searches import SearchesAfterSend
 from companion.state import state_vector
 from sitl import scenario as ss
@@ -233,3 +233,78 @@ def test_levelling_first_with_every_answer_late(tmp_path: Path) -> None:
     assert said[-1].kind is EventKind.REPLAN and "(levelled" in said[-1].text, said
     assert core.crash.reason is None and core.replanned
     assert np.linalg.norm(x[[0, 2, 4]] - [-1.5, 0.0, 0.5]) < 0.05  # at the goal (paper frame)
+
+
+def fly_levelled(
+    tmp_path: Path,
+    loss: float,
+    searches: Executor | None,
+    each: Callable[[CompanionCore, float], None],
+) -> tuple[CompanionCore, list[Event], np.ndarray]:
+    """The levelled scenario (motor 1 losing ``loss`` as the move starts) for 20 s."""
+    path = tmp_path / "levelled.toml"
+    path.write_text(LEVELLED.replace("loss = 0.4", f"loss = {loss}"))
+    core = CompanionCore(cs.load(path), searches=searches)
+    plant = Plant(ss.load(path), np.random.default_rng(1))
+    events: list[Event] = []
+    while plant.t_s < 20.0 - 1e-9:
+        m = plant.measure()
+        t = round(plant.t_s, 3)
+        x = state_vector(m.pos_xyz_m, m.vel_xyz_mps, m.euler_rad, m.rates_radps)
+        out = core.step(t, x)
+        events.extend(out.events)
+        each(core, t)
+        plant.step(tuple(float(u) for u in out.pwm_norm))  # type: ignore[arg-type]
+    return core, events, x
+
+
+def test_requests_wait_for_the_levelling_and_a_cut_ends_it(tmp_path: Path) -> None:
+    asked: list[Event] = []
+
+    def land_while_levelling(core: CompanionCore, t: float) -> None:
+        if core.gamma_hat is not None and not asked:
+            asked.append(core.request(t, Land()))
+
+    core, _, x = fly_levelled(tmp_path, 0.4, None, land_while_levelling)
+    assert asked[0].kind is EventKind.REQUEST_REFUSED and "levelling" in asked[0].text
+    assert not core.mission.landing and np.linalg.norm(x[[0, 2, 4]] - [-1.5, 0.0, 0.5]) < 0.05
+
+    def terminate(core: CompanionCore, t: float) -> None:
+        if core.gamma_hat is not None and core.cut is None:
+            core.request(t, Terminate())
+
+    core, events, _ = fly_levelled(tmp_path, 0.4, None, terminate)
+    cut = next(e.t_s for e in events if e.kind is EventKind.COMMAND)
+    assert not [e for e in events if e.kind is EventKind.REPLAN and e.t_s > cut]
+    assert core.motors_stopped and core._recovery is None
+
+
+def nothing_fits(*args: Any) -> None:
+    raise InfeasibleError("none")
+
+
+def test_a_levelled_decision_that_finds_nothing_is_followed_by_the_papers_stop(
+    tmp_path: Path,
+) -> None:
+    """30 % on motor 1: levelled, the vehicle is re-planned directly (test_replanning's
+    sweep). Here that decision, made beside the loop, finds nothing: the stop follows."""
+    held = HeldSearches()
+    searched: list[float] = []
+
+    def each(core: CompanionCore, t: float) -> None:
+        if held.waiting and core._recovery is not None and searched:
+            future, _, args = held.waiting[0]
+            held.waiting[0] = (future, nothing_fits, args)
+        if held.waiting:
+            searched.append(t)
+            held.finish()
+
+    _, events, x = fly_levelled(tmp_path, 0.3, held, each)
+    said = [
+        e for e in events if e.kind in (EventKind.RECOVER, EventKind.REPLAN, EventKind.CONTINUE)
+    ]
+    kinds = [e.kind for e in said]
+    assert kinds == [EventKind.RECOVER, EventKind.CONTINUE, EventKind.REPLAN], said
+    assert said[1].text.startswith("levelled: no re-plan fits (none)")
+    assert "(levelled, stop)" in said[2].text and said[2].t_s == said[1].t_s  # this period
+    assert np.linalg.norm(x[[0, 2, 4]] - [-1.5, 0.0, 0.5]) < 0.05
