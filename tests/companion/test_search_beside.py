@@ -207,25 +207,17 @@ def test_levelling_first_with_every_answer_late(tmp_path: Path) -> None:
     tests/integration/test_replanning.py flies it inline over UDP), every search answered
     0.1 s after it was asked: the levelling starts when the answer comes, the decision
     after it runs beside the loop too, and the flight still ends at the goal."""
-    path = tmp_path / "levelled.toml"
-    path.write_text(LEVELLED)
     held = HeldSearches()
-    core = CompanionCore(cs.load(path), searches=held)
-    plant = Plant(ss.load(path), np.random.default_rng(1))
-    events: list[Event] = []
-    asked_at: float | None = None
-    while plant.t_s < 20.0 - 1e-9:
-        m = plant.measure()
-        t = round(plant.t_s, 3)
-        x = state_vector(m.pos_xyz_m, m.vel_xyz_mps, m.euler_rad, m.rates_radps)
-        out = core.step(t, x)
-        events.extend(out.events)
-        if held.waiting and asked_at is None:
-            asked_at = t
-        if asked_at is not None and t >= asked_at + 0.1:
+    asked_at: list[float] = []
+
+    def answer_late(core: CompanionCore, t: float) -> None:
+        if held.waiting and not asked_at:
+            asked_at.append(t)
+        if asked_at and t >= asked_at[0] + 0.1:
             held.finish()
-            asked_at = None
-        plant.step(tuple(float(u) for u in out.pwm_norm))  # type: ignore[arg-type]
+            asked_at.clear()
+
+    core, events, x = fly_levelled(tmp_path, 0.4, held, answer_late)
     said = [
         e for e in events if e.kind in (EventKind.RECOVER, EventKind.REPLAN, EventKind.CONTINUE)
     ]
