@@ -172,4 +172,6 @@ def min_final_time(
     """
     par = parameterise(sys)
     F0, F1 = np.asarray(F0, float), np.asarray(F1, float)
-    return smallest_feasible(lambda t: violation(par, bounds, F0, F1, t), 1.0, t_max_s, 1e-12)
+    return smallest_feasible(
+        lambda t, sign_only=False: violation(par, bounds, F0, F1, t), 1.0, t_max_s, 1e-12
+    )

@@ -70,7 +70,9 @@ class _Bounds:
         j = int(np.argmax(excess))
         return float(excess[j]), j, float(tau[j])
 
-    def worst_of(self, rows: np.ndarray) -> tuple[float, int, float, Extrema | None]:
+    def worst_of(
+        self, rows: np.ndarray, sign_only: bool = False
+    ) -> tuple[float, int, float, Extrema | None]:
         """``worst(extrema(rows))``, bit for bit, with the exact extrema (an eigenvalue
         problem per row, nearly all of a search's time) only for the rows that can hold
         the worst excess. The rows whose bounds reach, by their samples, the largest
@@ -81,7 +83,14 @@ class _Bounds:
         solved. Each row's extrema do not depend on the others', so the answer is the
         same numbers and the same first largest excess. The fourth item is every row's
         extrema when they were all computed, else None. On the paper-lab decision 66 of
-        136 evaluations solve one row of 12."""
+        136 evaluations solve one row of 12.
+
+        With ``sign_only`` (a search that only asks whether a duration is feasible), a
+        bound whose greatest sample exceeds it by more than the rounding of that sample
+        and of :func:`extrema`'s values together (the enclosure's widening) is exceeded by
+        the full computation too; then no root is solved and the value returned is that
+        lower bound of the worst excess, positive, with no bound or tau (-1, nan). On the
+        paper-lab decision 108 of its 123 infeasible durations are decided so."""
         if rows.shape[1] < PRUNE_MIN_COEFFS:  # low degree: the roots cost little
             ext = extrema(rows)
             return (*self.worst(ext), ext)
@@ -90,6 +99,8 @@ class _Bounds:
         can = (np.where(up, e.upper[self.ROW], -e.lower[self.ROW]) - self.bound) / self.scale
         guess = np.where(up, e.sampled_hi[self.ROW], -e.sampled_lo[self.ROW])
         guess = (guess - self.bound) / self.scale
+        if sign_only and (surely := float(np.max(guess - e.rounding[self.ROW] / self.scale))) > 0:
+            return surely, -1, float("nan"), None
         keep = np.zeros(rows.shape[0], bool)
         keep[self.ROW[can >= np.max(guess)]] = True
         if keep.all() or not (np.isfinite(can).all() and np.isfinite(guess).all()):
@@ -110,10 +121,13 @@ class _Bounds:
         return float((self.SIGN[j] * value - self.bound[j]) / self.scale[j])
 
 
-def violation(p: ModelParams, limits: Limits, coeffs: np.ndarray, duration_s: float) -> float:
-    """Worst excess over every bound of the move (<= 0: feasible), from exact extrema."""
+def violation(
+    p: ModelParams, limits: Limits, coeffs: np.ndarray, duration_s: float, sign_only: bool = False
+) -> float:
+    """Worst excess over every bound of the move (<= 0: feasible), from exact extrema; with
+    ``sign_only`` a positive one may be a lower bound of it (:meth:`_Bounds.worst_of`)."""
     rows = signal_rows(p, coeffs, duration_s, limits)
-    return _Bounds(p, limits).worst_of(rows)[0]
+    return _Bounds(p, limits).worst_of(rows, sign_only)[0]
 
 
 def plan_rest_to_rest(
@@ -132,7 +146,10 @@ def plan_rest_to_rest(
         traj = rest_to_rest_trajectory(start, goal, t0_s, best.t_f_s)
         return Plan(traj, certify(p, limits, traj, "closed-form", best.constraint))
     shape = rest_to_rest_trajectory(start, goal, 0.0, 1.0).coeffs
-    t_f = smallest_feasible(lambda t: violation(p, limits, shape, t), max(best.t_f_s, 0.1))
+    t_f = smallest_feasible(
+        lambda t, sign_only=False: violation(p, limits, shape, t, sign_only),
+        max(best.t_f_s, 0.1),
+    )
     traj = rest_to_rest_trajectory(start, goal, t0_s, t_f)
     return Plan(traj, certify(p, limits, traj, "exact-extrema"))
 
@@ -167,10 +184,11 @@ def plan_from_state(
     bounds = _Bounds(p, limits)
     last: dict[float, tuple[np.ndarray, Extrema | None, int, float]] = {}  # by t
 
-    def g(t: float) -> float:
+    def g(t: float, sign_only: bool = False) -> float:
         rows = signal_rows(p, coeffs(t), t, limits)
-        value, j, tau, ext = bounds.worst_of(rows)
-        last[t] = (rows, ext, j, tau)
+        value, j, tau, ext = bounds.worst_of(rows, sign_only)
+        if j >= 0:  # computed in full (the search asks the slope only there)
+            last[t] = (rows, ext, j, tau)
         return value
 
     def slope(t: float) -> float:

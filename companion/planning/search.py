@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from collections.abc import Callable
+from typing import Protocol
 
 import numpy as np
 
@@ -11,6 +12,15 @@ from companion.errors import InfeasibleError
 GROWTH = 1.1  # a good guess (a closed form) is within a few steps of the answer
 T_MIN_S = 1e-3
 NEWTON_MAX_STEPS = 60  # then bisection has closed any bracket to ~1e-18 of its width
+
+
+class Violation(Protocol):
+    """The worst bound excess of the move of duration ``t`` (continuous in t; <= 0 means
+    feasible). Asked with ``sign_only`` (only whether t is feasible), it may return any
+    positive lower bound of a positive excess in its place, and so spare the exact
+    extrema of a duration that plainly breaks a bound; a feasible t's value is exact."""
+
+    def __call__(self, t: float, sign_only: bool = False) -> float: ...
 
 
 def import_brentq() -> None:
@@ -22,7 +32,7 @@ def import_brentq() -> None:
 
 
 def smallest_feasible(
-    violation: Callable[[float], float],
+    violation: Violation,
     guess_s: float,
     t_max_s: float = 1e4,
     xtol_s: float = 1e-9,
@@ -30,11 +40,11 @@ def smallest_feasible(
 ) -> float:
     """Smallest duration with ``violation(t) <= 0`` at the lower edge of a feasible window.
 
-    ``violation`` is the worst bound excess of the move of duration t (continuous in t;
-    <= 0 means feasible). From ``guess_s`` it probes longer durations, then shorter ones,
-    with geometrically growing steps until one is feasible; shrinks from there until
-    one is not; and finds the edge with Brent's method to ``xtol_s``, returning its
-    feasible side. Rest-to-rest moves are feasible for every long duration; a moving
+    ``violation`` is the worst bound excess of the move of duration t (:class:`Violation`).
+    From ``guess_s`` it probes longer durations, then shorter ones, with geometrically
+    growing steps until one is feasible; shrinks from there until one is not (these
+    probes ask only the sign); and finds the edge with Brent's method to ``xtol_s``,
+    returning its feasible side. Rest-to-rest moves are feasible for every long duration; a moving
     start with a large jerk or snap may only be feasible in a bounded window.
 
     With ``slope`` (the derivative of the violation at the duration last passed to
@@ -47,7 +57,7 @@ def smallest_feasible(
     from scipy.optimize import brentq  # here: 0.15 s to import (see import_brentq)
 
     lo, step = hi, GROWTH
-    while violation(lo := lo / step) <= 0.0:
+    while violation(lo := lo / step, sign_only=True) <= 0.0:
         hi = lo
         step *= step
         if lo < T_MIN_S:
@@ -56,18 +66,16 @@ def smallest_feasible(
     return min(root + xtol_s, hi)  # the edge is within xtol_s of root: step to its feasible side
 
 
-def _first_feasible(
-    violation: Callable[[float], float], guess_s: float, t_max_s: float
-) -> tuple[float, float]:
+def _first_feasible(violation: Violation, guess_s: float, t_max_s: float) -> tuple[float, float]:
     t, step = guess_s, GROWTH
     while t <= t_max_s:
-        if (g := violation(t)) <= 0.0:
+        if (g := violation(t, sign_only=True)) <= 0.0:
             return t, g
         t *= step
         step *= GROWTH
     t, step = guess_s / GROWTH, GROWTH
     while t >= T_MIN_S:
-        if (g := violation(t)) <= 0.0:
+        if (g := violation(t, sign_only=True)) <= 0.0:
             return t, g
         t /= step
         step *= GROWTH
@@ -77,7 +85,7 @@ def _first_feasible(
 
 
 def _newton_edge(
-    violation: Callable[[float], float],
+    violation: Violation,
     slope: Callable[[float], float],
     hi: float,
     g_hi: float,

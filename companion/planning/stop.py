@@ -97,7 +97,7 @@ def plan_stop(p: ModelParams, t_now_s: float, derivs: np.ndarray, limits: Limits
 
 def _shortest(p: ModelParams, lim: Limits, initial: np.ndarray, guess_s: float) -> float:
     return smallest_feasible(
-        lambda t: violation(p, lim, stop_coeffs(initial, t), t),
+        lambda t, sign_only=False: violation(p, lim, stop_coeffs(initial, t), t, sign_only),
         guess_s,
         STOP_T_MAX_S,
         REPLAN_XTOL_S,

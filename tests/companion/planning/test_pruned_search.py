@@ -117,3 +117,97 @@ def test_the_worst_excess_is_the_full_computations_bit_for_bit(
     assert [(j, tau) for _, j, tau, _ in fast] == [(j, tau) for _, j, tau in full]
     n_rows = cases[0].shape[0]
     assert min(sizes) < n_rows  # the shortcut was taken, not only the full computation
+
+
+@pytest.mark.parametrize(
+    "limits", [POST, replace(POST, yaw_shift_max=0.001, grace_s=0.2)], ids=["motors", "yaw-free"]
+)
+def test_a_sign_only_answer_is_exact_or_a_lower_bound_of_a_positive_excess(
+    limits: Limits, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """Asked only for the sign, ``worst_of`` either answers as in full, bit for bit, or
+    (no bound named) with a positive value at most the full computation's excess; a
+    duration the full computation finds feasible is never called infeasible."""
+    rng = np.random.default_rng(23)
+    bounds = planner._Bounds(P, limits)
+    real = planner.extrema
+    roots: list[int] = []
+
+    def counted(rows: np.ndarray) -> object:
+        roots.append(rows.shape[0])
+        return real(rows)
+
+    shortcut = 0
+    for _ in range(150):
+        rows, _ = _stop_rows(rng, limits)
+        full = bounds.worst_of(rows)
+        roots.clear()
+        monkeypatch.setattr(planner, "extrema", counted)
+        quick = bounds.worst_of(rows, sign_only=True)
+        monkeypatch.undo()
+        if quick[1] >= 0:
+            assert np.float64(quick[0]).tobytes() == np.float64(full[0]).tobytes()
+            assert quick[1:3] == full[1:3]
+            continue
+        shortcut += 1
+        assert not roots  # no eigenvalue problem solved
+        assert 0.0 < quick[0] <= full[0]
+    assert 0 < shortcut < 150  # both paths taken
+
+
+def _moving_starts(rng: np.random.Generator, n: int) -> list[np.ndarray]:
+    starts = []
+    for _ in range(n):
+        d = np.zeros((5, 3))
+        d[0] = [-0.4, 0.1, 0.5]
+        d[1, :2] = rng.normal(0.0, 0.4, 2)
+        d[2, :2] = rng.normal(0.0, 1.0, 2)
+        d[3, :2] = rng.normal(0.0, 2.0, 2)
+        d[4, :2] = rng.normal(0.0, 5.0, 2)
+        starts.append(d)
+    return starts
+
+
+def test_the_searches_find_the_same_durations_with_and_without_the_sign_only_shortcut(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """Re-plans and stops from moving starts, yaw-free, with the probes' shortcut and with
+    every probe computed in full: the same plans, to the bit, or the same refusal."""
+    from companion.errors import InfeasibleError
+    from companion.planning.planner import plan_from_state
+    from companion.planning.stop import plan_stop
+
+    limits = replace(POST, yaw_shift_max=0.002, grace_s=0.0)
+    goal = np.array([-1.5, 0.0, 0.5])
+    starts = _moving_starts(np.random.default_rng(5), 12)
+
+    def plans() -> list[object]:
+        out: list[object] = []
+        for d in starts:
+            for make in (
+                lambda d: plan_from_state(P, 0.0, d, goal, limits),
+                lambda d: plan_stop(P, 0.0, d, limits),
+            ):
+                try:
+                    out.append(make(d).trajectory.coeffs.tobytes())
+                except InfeasibleError as exc:
+                    out.append(str(exc))
+        return out
+
+    calls = {"quick": 0}
+    real = planner._Bounds.worst_of
+
+    def counted(self: planner._Bounds, rows: np.ndarray, sign_only: bool = False) -> object:
+        out = real(self, rows, sign_only)
+        calls["quick"] += out[1] < 0
+        return out
+
+    monkeypatch.setattr(planner._Bounds, "worst_of", counted)
+    quick = plans()
+    monkeypatch.setattr(
+        planner._Bounds, "worst_of", lambda self, rows, sign_only=False: real(self, rows)
+    )
+    full = plans()
+    assert calls["quick"] > 0  # the shortcut decided some probes
+    assert quick == full
+    assert any(isinstance(x, bytes) for x in full)
