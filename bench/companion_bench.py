@@ -26,22 +26,28 @@ from sitl.plant import Plant
 
 ROOT = Path(__file__).resolve().parents[1]
 PAPER = ROOT / "scenarios" / "paper-fig8.toml"
+SATURATING = ROOT / "scenarios" / "saturating.toml"
 
 
-def core_step(mode: str, scenario: Path = PAPER) -> list[float]:
-    """Time CompanionCore.step over a whole flight, the plant integrated in-process."""
+def core_step(mode: str, scenario: Path = PAPER) -> tuple[list[float], list[float]]:
+    """Time a whole flight's periods as the session flies them, the plant integrated
+    in-process: ``CompanionCore.step`` (state in hand -> command) and, after it,
+    ``CompanionCore.prepare`` (the next period's work done while the plant steps) [us]."""
     plant_sc = ss.load(scenario)
     sc = dataclasses.replace(cs.load(scenario), mode=cs.Mode(mode))
     plant = Plant(plant_sc, np.random.default_rng(1))
     core = CompanionCore(sc)
-    samples = []
+    step, ahead = [], []
     while plant.t_s < sc.duration_s:
         x = measured_state(plant.measure())
         t0 = time.perf_counter_ns()
         out = core.step(plant.t_s, x)
-        samples.append((time.perf_counter_ns() - t0) / 1000.0)
+        t1 = time.perf_counter_ns()
+        core.prepare()
+        ahead.append((time.perf_counter_ns() - t1) / 1000.0)
+        step.append((t1 - t0) / 1000.0)
         plant.step(tuple(float(u) for u in out.pwm_norm))
-    return samples
+    return step, ahead
 
 
 def end_to_end(mode: str, pinned: bool, repeats: int = 3) -> list[float]:
@@ -56,9 +62,11 @@ def end_to_end(mode: str, pinned: bool, repeats: int = 3) -> list[float]:
 
 if __name__ == "__main__":
     for mode in sys.argv[1:] or ["nominal"]:
-        print(f"[{mode}] companion core step (paper flight, 40 s):", summary(core_step(mode)))
-        sat = core_step(mode, ROOT / "scenarios" / "saturating.toml")
-        print(f"[{mode}] companion core step (saturating, 25 s):  ", summary(sat))
+        for name, path in (("paper flight, 40 s", PAPER), ("saturating, 25 s", SATURATING)):
+            step, ahead = core_step(mode, path)
+            print(f"[{mode}] companion core step ({name}):", summary(step))
+            print(f"[{mode}]   and prepared after the command: ", summary(ahead))
+            print(f"[{mode}]   both:                           ", summary(np.add(step, ahead)))
         for pinned in (True, False):
             rates = end_to_end(mode, pinned)
             how = "one CPU (as qball-ftc run)" if pinned else "free to use both CPUs "

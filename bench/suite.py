@@ -100,9 +100,16 @@ def companion_step(reps: int) -> list[Figure]:
         figs.append(_fig(f"companion step latency p99, {label}", statistics.median(p99), "us",
                          "<= 500" if record else "", f"[{min(p99):.0f}, {max(p99):.0f}]",
                          "of the 5 ms period"))  # fmt: skip
-    core = companion_bench.core_step("ftc+replan")
-    figs.append(_fig("core step (FDD + decision + control + FTC) median", statistics.median(core),
-                     "us", "<= 80", f"p99 {_p99(core):.0f}", "paper flight"))  # fmt: skip
+    step, ahead = companion_bench.core_step("ftc+replan")
+    both = [a + b for a, b in zip(step, ahead, strict=True)]
+    figs += [
+        _fig("core step (FDD + decision + control + FTC) median", statistics.median(both), "us",
+             "<= 80", f"p99 {_p99(both):.0f}", "paper flight, all of a period's"),
+        _fig("core step, state -> command", statistics.median(step), "us", "",
+             f"p99 {_p99(step):.0f}", "the FDD's gain prepared the period before"),
+        _fig("core step, prepared after the command", statistics.median(ahead), "us", "",
+             f"p99 {_p99(ahead):.0f}", "while the plant steps"),
+    ]  # fmt: skip
     return figs
 
 

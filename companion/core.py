@@ -252,6 +252,12 @@ class CompanionCore:
             thrust_shift,
         )
 
+    def prepare(self) -> None:
+        """Work for the next period that needs no new state, done once the command is out
+        (while the plant steps): the estimator's next gain. Optional: :meth:`step` gives
+        the same output without it."""
+        self.estimator.prepare()
+
     @property
     def _yaw_last(self) -> bool:
         """The yaw-last allocation is in force (ftc+replan, from t_r on)."""

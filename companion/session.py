@@ -181,7 +181,8 @@ class Session:
     ) -> None:
         """The rest of a period, done while the plant steps: the record (in the log before
         the period's command and stamped before it, where it was decided), the score, the
-        ground station (its frames and requests are logged after the command)."""
+        ground station (its frames and requests are logged after the command), and the
+        next period's work that needs no new state (``core.prepare``)."""
         t_ms = self._t_ms
         if self.recorder is not None:
             with self.recorder.insert_at(mark):
@@ -197,6 +198,7 @@ class Session:
         self._ground_station(step, t_ms / 1000.0, heartbeat)
         if self.recorder is not None:
             self.recorder.end_step()
+        self.core.prepare()
 
     def _plant_heartbeat(self, step: int) -> bool:
         """The plant's heartbeat, when due; whether it went out (the port's follows it)."""

@@ -13,7 +13,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
 from scipy.linalg import get_lapack_funcs
@@ -53,6 +53,18 @@ class MerweWeights:
         return Wm, Wc
 
 
+class Gain(NamedTuple):
+    """What an update computes before it sees the sample: the predicted sigma points, the
+    predicted output ``zp``, the inverse ``SI`` of its covariance, the gain ``K`` and the
+    covariance ``P`` after the update."""
+
+    sigmas_f: np.ndarray
+    zp: np.ndarray
+    SI: np.ndarray
+    K: np.ndarray
+    P: np.ndarray
+
+
 class RandomWalkUKF:
     """filterpy's UKF for the random walk of (52), ``w' = 0 + v``, operation for operation.
 
@@ -84,7 +96,43 @@ class RandomWalkUKF:
     def predict(self) -> None:
         """(52)'s random walk: ``P + Q``, then the sigma points of filterpy's Merwe set."""
         self.P = self.P + self.Q
-        scaled = self._scale * self.P
+        self.sigmas_f = self._sigma_points(self.P)
+
+    def update(self, z: np.ndarray, **hx_args: np.ndarray) -> None:
+        """The measurement update of filterpy's ``UnscentedKalmanFilter.update``."""
+        self.correct(self.gain(self.P, self.sigmas_f, **hx_args), z)
+
+    def predicted(self, **hx_args: np.ndarray) -> Gain:
+        """``predict()`` and the part of ``update()`` that needs no sample, the filter left
+        as it is: the same operations, so :meth:`correct` with it is ``predict(); update()``
+        bit for bit. None of it depends on the sample (the random walk's prediction, the
+        sigma points through the model from the previous state and the sent PWM, the gain),
+        so the companion computes it while the plant steps."""
+        P = self.P + self.Q
+        return self.gain(P, self._sigma_points(P), **hx_args)
+
+    def gain(self, P: np.ndarray, sigmas_f: np.ndarray, **hx_args: np.ndarray) -> Gain:
+        """The update's products from the predicted ``P`` and sigma points, before z."""
+        sigmas_h = self.hx(sigmas_f, **hx_args)
+        zp = np.dot(self.Wm, sigmas_h)
+        y_h = sigmas_h - zp[np.newaxis, :]
+        S = np.dot(y_h.T, self._Wc_col * y_h)  # = np.dot(np.diag(Wc), y_h) exactly
+        S += self.R
+        SI = inverse(S)
+        dx = sigmas_f - self.x
+        dz = sigmas_h - zp
+        K = (self._Wc_col * dx).T @ dz @ SI
+        return Gain(sigmas_f, zp, SI, K, P - K @ S @ K.T)
+
+    def correct(self, g: Gain, z: np.ndarray) -> None:
+        """The update with the sample ``z``: the innovation and the new mean."""
+        self.sigmas_f, self.SI = g.sigmas_f, g.SI
+        self.y = z - g.zp
+        self.x = self.x + g.K @ self.y
+        self.P = g.P
+
+    def _sigma_points(self, P: np.ndarray) -> np.ndarray:
+        scaled = self._scale * P
         if not np.isfinite(scaled).all():  # scipy's check_finite
             raise ValueError("array must not contain infs or NaNs")
         U, info = self._potrf(scaled, lower=0, clean=1)
@@ -97,22 +145,7 @@ class RandomWalkUKF:
         sigmas[0] = self.x
         sigmas[1 : n + 1] = np.subtract(self.x, -U)
         sigmas[n + 1 :] = np.subtract(self.x, U)
-        self.sigmas_f = sigmas
-
-    def update(self, z: np.ndarray, **hx_args: np.ndarray) -> None:
-        """The measurement update of filterpy's ``UnscentedKalmanFilter.update``."""
-        sigmas_h = self.hx(self.sigmas_f, **hx_args)
-        zp = np.dot(self.Wm, sigmas_h)
-        y_h = sigmas_h - zp[np.newaxis, :]
-        S = np.dot(y_h.T, self._Wc_col * y_h)  # = np.dot(np.diag(Wc), y_h) exactly
-        S += self.R
-        self.SI = inverse(S)
-        dx = self.sigmas_f - self.x
-        dz = sigmas_h - zp
-        K = (self._Wc_col * dx).T @ dz @ self.SI
-        self.y = z - zp
-        self.x = self.x + K @ self.y
-        self.P = self.P - K @ S @ K.T
+        return sigmas
 
 
 _INV: Callable[..., np.ndarray] | None
@@ -165,6 +198,8 @@ class FaultEstimator:
         self._last_pwm: np.ndarray | None = None
         self.resets = 0
         self.gaps = 0  # samples that did not follow the previous one by one period
+        # The next update's gain computed ahead (prepare), with the inputs it was made from.
+        self._prepared: tuple[tuple[object, ...], Gain | Exception] | None = None
 
     def _new_filter(self) -> RandomWalkUKF | UnscentedKalmanFilter:
         """The filter: :class:`RandomWalkUKF`, or filterpy's own (the reference)."""
@@ -199,6 +234,43 @@ class FaultEstimator:
         self._last_pwm = np.array(pwm_sent, copy=True)
         self._thrust_mean = self.lag.advance(pwm_sent, self.dt)
 
+    def prepare(self) -> None:
+        """Compute the next update's gain now (:meth:`RandomWalkUKF.predicted`): it needs the
+        last sample and the PWM sent, not the next sample, so the companion does it while
+        the plant steps. :meth:`step` uses it if nothing it was made from has changed
+        (else it computes the update in full, with the same result); an error it met is
+        raised there, where the update would have met it."""
+        self._prepared = None
+        if not isinstance(self.ukf, RandomWalkUKF) or self._prev_x is None:
+            return
+        if self._thrust_mean is None:
+            return
+        gain: Gain | Exception
+        try:
+            gain = self.ukf.predicted(x=self._prev_x, thrust=self._thrust_mean)
+        except (np.linalg.LinAlgError, FloatingPointError, ValueError, RuntimeWarning) as exc:
+            gain = exc
+        self._prepared = (self._inputs(), gain)
+
+    def _inputs(self) -> tuple[object, ...]:
+        """What a prepared gain was made from: the filter, and the values (not only the
+        arrays: one changed in place must not pass) of its mean and covariance, the last
+        sample and the thrust of the PWM sent."""
+        arrays = (self.ukf.x, self.ukf.P, self._prev_x, self._thrust_mean)
+        return (self.ukf, *(None if a is None else a.tobytes() for a in arrays))
+
+    def _update(self, x: np.ndarray, prev_x: np.ndarray, thrust: np.ndarray) -> None:
+        """Predict and update, or correct with the gain prepared from the same inputs."""
+        prepared, self._prepared = self._prepared, None
+        if prepared is not None and prepared[0] == self._inputs():
+            if isinstance(prepared[1], Exception):
+                raise prepared[1]
+            assert isinstance(self.ukf, RandomWalkUKF)
+            self.ukf.correct(prepared[1], observation(x))
+            return
+        self.ukf.predict()
+        self.ukf.update(observation(x), x=prev_x, thrust=thrust)
+
     def step(self, x: np.ndarray, gap_s: float | None = None) -> Estimate:
         """Predict and update with the state measured now; the model ran from the last one.
 
@@ -220,8 +292,7 @@ class FaultEstimator:
             return self._estimate(None)
         if self._prev_x is not None and self._thrust_mean is not None:
             try:
-                self.ukf.predict()
-                self.ukf.update(observation(x), x=self._prev_x, thrust=self._thrust_mean)
+                self._update(x, self._prev_x, self._thrust_mean)
                 self._condition()
             except (np.linalg.LinAlgError, FloatingPointError, ValueError, RuntimeWarning) as exc:
                 reset = f"{type(exc).__name__}: {exc}"[:120]
