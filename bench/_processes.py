@@ -10,12 +10,24 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from companion.flights.process import loop_cpu
+from companion.flights.process import lone_cpus, loop_cpu
+
+# Where a flight's plant and companion go: "lone" as ``qball-ftc run`` flies one flight
+# (two CPUs, flights/process.py ``lone_cpus``), "shared" as it flies several side by side
+# (both on one CPU), "free" unpinned.
+PLACEMENTS = ("lone", "shared", "free")
 
 
-def pin(pid: int) -> None:
-    """Put a process on the CPU ``qball-ftc run`` gives a lockstep flight (``loop_cpu``)."""
-    cpu = loop_cpu()
+def _cpus(placement: str) -> tuple[int | None, int | None]:
+    """The plant's CPU and the companion's for ``placement`` (None: unpinned)."""
+    if placement == "lone" and (two := lone_cpus()) is not None:
+        return two
+    if placement == "shared":
+        return loop_cpu(), loop_cpu()
+    return None, None
+
+
+def pin(pid: int, cpu: int | None) -> None:
     if cpu is not None:
         with contextlib.suppress(OSError):
             os.sched_setaffinity(pid, {cpu})
@@ -35,10 +47,12 @@ def start_plant(*args: str) -> tuple[subprocess.Popen[str], int]:
 
 
 def flight(
-    scenario: Path, mode: str, result: Path, pinned: bool = True, *extra: str
+    scenario: Path, mode: str, result: Path, placement: str = "lone", *extra: str
 ) -> dict[str, Any]:
-    """Run plant and companion once (on one CPU when ``pinned``); the companion's summary."""
+    """Run plant and companion once, placed as :data:`PLACEMENTS` says; the companion's
+    summary."""
     env = dict(os.environ, OPENBLAS_NUM_THREADS="1")
+    plant_cpu, companion_cpu = _cpus(placement)
     plant = subprocess.Popen(
         [
             sys.executable,
@@ -54,8 +68,7 @@ def flight(
         text=True,
         env=env,
     )
-    if pinned:
-        pin(plant.pid)
+    pin(plant.pid, plant_cpu)
     assert plant.stdout is not None
     port = plant.stdout.readline().split("udpin:127.0.0.1:")[1].split()[0]
     comp = subprocess.Popen(
@@ -76,8 +89,7 @@ def flight(
         ],
         env=env,
     )
-    if pinned:
-        pin(comp.pid)
+    pin(comp.pid, companion_cpu)
     assert comp.wait() == 0
     plant.terminate()
     plant.wait()

@@ -50,12 +50,13 @@ def core_step(mode: str, scenario: Path = PAPER) -> tuple[list[float], list[floa
     return step, ahead
 
 
-def end_to_end(mode: str, pinned: bool, repeats: int = 3) -> list[float]:
-    """Simulated seconds per wall second of two processes in lockstep over loopback UDP."""
+def end_to_end(mode: str, placement: str, repeats: int = 3) -> list[float]:
+    """Simulated seconds per wall second of two processes in lockstep over loopback UDP
+    (``placement``: ``_processes.PLACEMENTS``)."""
     rates = []
     with tempfile.TemporaryDirectory() as tmp:
         for k in range(repeats):
-            r = flight(PAPER, mode, Path(tmp) / f"{k}.json", pinned)
+            r = flight(PAPER, mode, Path(tmp) / f"{k}.json", placement)
             rates.append(r["steps"] * 0.005 / r["wall_time_s"])
     return rates
 
@@ -67,9 +68,12 @@ if __name__ == "__main__":
             print(f"[{mode}] companion core step ({name}):", summary(step))
             print(f"[{mode}]   and prepared after the command: ", summary(ahead))
             print(f"[{mode}]   both:                           ", summary(np.add(step, ahead)))
-        for pinned in (True, False):
-            rates = end_to_end(mode, pinned)
-            how = "one CPU (as qball-ftc run)" if pinned else "free to use both CPUs "
+        for placement, how in (
+            ("lone", "two CPUs (as qball-ftc run)"),
+            ("shared", "one CPU (side by side)   "),
+            ("free", "unpinned                 "),
+        ):
+            rates = end_to_end(mode, placement)
             print(
                 f"[{mode}] end to end, lockstep over UDP, {how}: median "
                 f"{statistics.median(rates):.1f}x real time "

@@ -4,8 +4,9 @@ The latency is the companion's own time per period, from the state in hand to th
 command sent (the core step, encoding, the heartbeat when due; since issue 13's eighth
 session the recording hand-off and the ground-station work follow the send), measured
 inside the process; the runs alternate so both see the same machine.
-The processes are not pinned, as ``qball-ftc run`` flies one flight (pinned to one CPU,
-the plant's whole step would count: waking it preempts the companion inside ``sendto``).
+The plant and the companion go on two CPUs, as ``qball-ftc run`` flies one flight (on one
+CPU the plant's whole step would count: waking it preempts the companion inside
+``sendto``; unpinned it does so a third of the time).
 
 Run:  OPENBLAS_NUM_THREADS=1 python bench/recording_bench.py [--repeats N]
 """
@@ -35,7 +36,7 @@ def flights(repeats: int) -> dict[bool, list[dict[str, float]]]:
                 extra = ["--record", str(Path(tmp) / f"{k}.mcap")] if record else []
                 rows[record].append(
                     flight(
-                        SCENARIO, "ftc+replan", Path(tmp) / f"{2 * k + record}.json", False, *extra
+                        SCENARIO, "ftc+replan", Path(tmp) / f"{2 * k + record}.json", "lone", *extra
                     )
                 )
     return rows

@@ -3,8 +3,8 @@
 The paper-lab scenario in ftc+replan with recording (what ``run`` always does), flown
 for 40 s and for 2 s of simulation; the speed is the extra simulated time over the
 extra wall time (so start-up, the controller design and the PNG cancel), the fixed cost
-what the 2 s flight costs beyond its simulated part, as ``run`` flies one mode (not
-pinned), alternating, medians over the repetitions.
+what the 2 s flight costs beyond its simulated part, as ``run`` flies one mode (the
+plant and the companion pinned to two CPUs), alternating, medians over the repetitions.
 
     OPENBLAS_NUM_THREADS=1 python bench/run_speed.py [--reps 5] [--baseline CHECKOUT]
 
@@ -53,7 +53,7 @@ def timed_run(
     return time.perf_counter() - t0
 
 
-SETUPS = {"qball-ftc run    ": (False, None)}  # one mode: never pinned (cli/run.py)
+SETUPS = {"qball-ftc run    ": (False, None)}  # one mode: on two CPUs (cli/run.py)
 
 
 def main() -> int:

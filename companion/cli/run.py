@@ -24,7 +24,7 @@ from typing import Any
 from companion import scenario as scenario_mod
 from companion.cli.progress import FlightBars
 from companion.errors import ConfigError
-from companion.flights.process import fly_mode, loop_cpus
+from companion.flights.process import fly_mode, lone_cpus, loop_cpus
 
 DEMO_SCENARIOS = ("paper-fig8", "saturating", "paper-lab")
 
@@ -60,7 +60,7 @@ def add_parsers(sub: Any) -> None:
         action="store_true",
         help="leave the processes to the scheduler and fly the modes in turn (lockstep "
         "otherwise flies several modes one per CPU, each plant and companion pinned to its "
-        "CPU; one mode alone is never pinned)",
+        "CPU, and one mode alone with its plant and companion on two CPUs)",
     )
     run.set_defaults(run=_run)
     demo = sub.add_parser(
@@ -114,7 +114,8 @@ def fly_all(
     its modes are down, in the jobs' order. In lockstep with ``cpus`` and several flights,
     one flight per CPU at a time, its plant and companion pinned to that CPU, the jobs'
     flights in one queue (lockstep flights are independent: the same frames whether they
-    fly side by side or in turn); a single flight unpinned."""
+    fly side by side or in turn); a single flight's plant and companion on two CPUs
+    (``lone_cpus``); without ``cpus`` (real time, ``--no-pin``) unpinned."""
     durations = {job.scenario: scenario_mod.load(job.scenario).duration_s for job in jobs}
     created = {job.out: not job.out.exists() for job in jobs}
     for job in jobs:
@@ -130,16 +131,20 @@ def fly_all(
         target=_import_pyplot_meanwhile, args=(alone,), name="import-pyplot", daemon=True
     ).start()
 
-    # A slot is a CPU (None: unpinned) and a bar's line; a flight takes a free one. A
-    # flight alone is not pinned: the companion does the period's bookkeeping while the
-    # plant steps, so it gains from the second CPU (docs/BENCHMARKS.md, issue 13).
-    slots: queue.Queue[tuple[int | None, int]] = queue.Queue()
-    for k in range(len(cpus) if side_by_side else 1):
-        slots.put((cpus[k] if side_by_side else None, k))
+    # A slot is where a flight's plant and companion go (None: unpinned) and a bar's line;
+    # a flight takes a free one. Side by side a flight has one CPU; a flight alone (in
+    # lockstep, on several CPUs) puts them on two: the companion does half its period's
+    # work while the plant steps (flights/process.py, lone_cpus).
+    slots: queue.Queue[tuple[tuple[int, int] | None, int]] = queue.Queue()
+    if side_by_side:
+        for k, cpu in enumerate(cpus):
+            slots.put(((cpu, cpu), k))
+    else:
+        slots.put((lone_cpus() if cpus and not realtime and len(flights) == 1 else None, 0))
     bars = FlightBars()
 
     def one(job: Job, mode: str) -> dict[str, Any]:
-        cpu, position = slots.get()
+        placement, position = slots.get()
         try:
             with contextlib.ExitStack() as stack:
                 on_line = None
@@ -149,10 +154,10 @@ def fly_all(
                     on_line = stack.enter_context(bar)
                 return fly_mode(
                     job.scenario, job.out, mode, realtime=realtime, signing_key=signing_key,
-                    cpu=cpu, on_line=on_line,
+                    cpus=placement, on_line=on_line,
                 )  # fmt: skip
         finally:
-            slots.put((cpu, position))
+            slots.put((placement, position))
 
     pool = ThreadPoolExecutor(slots.qsize())
     ok = True

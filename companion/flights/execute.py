@@ -48,7 +48,7 @@ def fly_task(task: Task, cpu: int | None = None) -> Outcome:
         scenario = folder / "scenario.toml"
         scenario.write_text(task.scenario_toml, encoding="utf-8")
         try:
-            record = fly_mode(scenario, folder, task.mode, cpu=cpu)
+            record = fly_mode(scenario, folder, task.mode, cpus=None if cpu is None else (cpu, cpu))
         except ConfigError as exc:  # the plant refused the scenario or did not start
             record = {"ok": False, "error": str(exc)}
         except Exception as exc:  # a run's bug is its own row, not the campaign's end

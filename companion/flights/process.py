@@ -1,8 +1,9 @@
 """One flight as two processes: ``qball-sitl`` on a free loopback port and
 ``qball-companion`` against it (what ``qball-ftc run`` and ``campaign`` fly).
 
-A lockstep flight's plant and companion take turns, so both go on one CPU
-(:func:`loop_cpus`); the flight's outcome is the companion's result record.
+A lockstep flight's plant and companion take turns: flights side by side put both of a
+flight's processes on its CPU (:func:`loop_cpus`), a flight alone puts them on two
+(:func:`lone_cpus`); the flight's outcome is the companion's result record.
 """
 
 from __future__ import annotations
@@ -34,13 +35,25 @@ def loop_cpus() -> tuple[int, ...]:
 
     In lockstep a flight's plant and companion take turns; waking a process on the other
     vCPU of this kind of VM costs more than a step (2x end to end for a bare client,
-    docs/BENCHMARKS.md), so both go on one CPU. The recorder, forked by the companion,
-    moves itself to the other CPUs (log/writer.py).
+    docs/BENCHMARKS.md), so flights side by side put both on one CPU. The recorder, forked
+    by the companion, moves itself to the other CPUs (log/writer.py).
     """
     if not hasattr(os, "sched_getaffinity"):
         return ()
     cpus = tuple(sorted(os.sched_getaffinity(0), reverse=True))
     return cpus if len(cpus) > 1 else ()
+
+
+def lone_cpus() -> tuple[int, int] | None:
+    """Where a lockstep flight alone puts its plant and its companion: two CPUs (None: one
+    CPU only). The companion does half its period's work once the command is sent (the
+    record, the score, the estimator's next gain) while the plant steps, so each needs a
+    CPU; pinned apart, the plant woken by the command cannot preempt the companion inside
+    its ``sendto`` either, as it does a third of the time unpinned (docs/BENCHMARKS.md,
+    issue 13's twelfth session: 8.6x against 7.3x real time). The recorder moves itself
+    off the companion's CPU, to the plant's, which idles while the companion computes."""
+    cpus = loop_cpus()
+    return (cpus[1], cpus[0]) if cpus else None
 
 
 def loop_cpu() -> int | None:
@@ -56,13 +69,15 @@ def fly_mode(
     *,
     realtime: bool = False,
     signing_key: str | None = None,
-    cpu: int | None = None,
+    cpus: tuple[int, int] | None = None,
     on_line: Callable[[str], None] | None = None,
 ) -> dict[str, Any]:
     """Fly ``mode``: the plant and the companion against it, recording ``out/<mode>.mcap``.
 
-    Returns the companion's result record with ``ok`` true, or ``{"ok": False, "error": ...}``
-    naming why. Each line the companion prints goes to ``on_line``.
+    ``cpus`` pins the plant and the companion, in that order (the same CPU for both, or
+    :func:`lone_cpus`); None leaves them free. Returns the companion's result record with
+    ``ok`` true, or ``{"ok": False, "error": ...}`` naming why. Each line the companion
+    prints goes to ``on_line``.
     """
     env = dict(os.environ, OPENBLAS_NUM_THREADS="1", PYTHONUNBUFFERED="1")
     common = ["--realtime"] if realtime else []  # options both processes take
@@ -86,7 +101,7 @@ def fly_mode(
             env=env,
             pass_fds=(sock.fileno(),),
         )
-    _pin(plant, cpu)
+    _pin(plant, None if cpus is None else cpus[0])
     companion: subprocess.Popen[str] | None = None
     last: collections.deque[str] = collections.deque(maxlen=ERROR_LINES)
     try:
@@ -98,7 +113,7 @@ def fly_mode(
             text=True,
             env=env,
         )
-        _pin(companion, cpu)
+        _pin(companion, None if cpus is None else cpus[1])
         if plant_port(plant) != port:
             raise ConfigError(f"the plant did not listen on the port it was given ({port})")
         _go(companion)
