@@ -1,6 +1,7 @@
 """Where a short flight's wall time goes: one mode flown as ``qball-ftc run`` flies it
-(``fly_mode``: the plant and the companion started side by side, unpinned, lockstep,
-recording on), then its PNG, with the time of each line the companion prints.
+(``fly_mode``: the plant and the companion started side by side on two CPUs,
+``lone_cpus``, lockstep, recording on), then its PNG, with the time of each line the
+companion prints.
 
     OPENBLAS_NUM_THREADS=1 python bench/startup_timeline.py [--duration-s 2]
 """

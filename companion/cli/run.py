@@ -140,7 +140,7 @@ def fly_all(
         for k, cpu in enumerate(cpus):
             slots.put(((cpu, cpu), k))
     else:
-        slots.put((lone_cpus() if cpus and not realtime and len(flights) == 1 else None, 0))
+        slots.put((None if realtime or len(flights) > 1 else lone_cpus(cpus), 0))
     bars = FlightBars()
 
     def one(job: Job, mode: str) -> dict[str, Any]:

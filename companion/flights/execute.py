@@ -71,7 +71,8 @@ def fly_task(task: Task, cpu: int | None = None) -> Outcome:
 
 def run_local(tasks: Iterable[Task], workers: int, on_done: Callable[[Outcome], None]) -> None:
     """``workers`` flights at a time on this machine. With no more workers than CPUs each
-    holds one CPU, its plant and companion pinned to it (as ``qball-ftc run`` does).
+    holds one CPU, its plant and companion pinned to it (as ``qball-ftc run`` flies several
+    modes side by side).
 
     On Ctrl-C the runs not started are dropped, the ones in the air end (they got the
     signal too, from a terminal) and are reported, then the interrupt goes on."""

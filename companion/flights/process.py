@@ -44,16 +44,17 @@ def loop_cpus() -> tuple[int, ...]:
     return cpus if len(cpus) > 1 else ()
 
 
-def lone_cpus() -> tuple[int, int] | None:
-    """Where a lockstep flight alone puts its plant and its companion: two CPUs (None: one
-    CPU only). The companion does half its period's work once the command is sent (the
-    record, the score, the estimator's next gain) while the plant steps, so each needs a
-    CPU; pinned apart, the plant woken by the command cannot preempt the companion inside
-    its ``sendto`` either, as it does a third of the time unpinned (docs/BENCHMARKS.md,
-    issue 13's twelfth session: 8.6x against 7.3x real time). The recorder moves itself
-    off the companion's CPU, to the plant's, which idles while the companion computes."""
-    cpus = loop_cpus()
-    return (cpus[1], cpus[0]) if cpus else None
+def lone_cpus(cpus: tuple[int, ...] | None = None) -> tuple[int, int] | None:
+    """Where a lockstep flight alone puts its plant and its companion: two of ``cpus``
+    (default :func:`loop_cpus`; None if there are not two). The companion does half its
+    period's work once the command is sent (the record, the score, the estimator's next
+    gain) while the plant steps, so each needs a CPU; pinned apart, the plant woken by the
+    command cannot preempt the companion inside its ``sendto`` either, as it does a third
+    of the time unpinned (docs/BENCHMARKS.md, issue 13's twelfth session). The recorder
+    moves itself off the companion's CPU, to the plant's, which idles while the companion
+    computes."""
+    cpus = loop_cpus() if cpus is None else cpus
+    return (cpus[1], cpus[0]) if len(cpus) > 1 else None
 
 
 def loop_cpu() -> int | None:

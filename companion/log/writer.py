@@ -230,8 +230,10 @@ def _read_exact(pipe: Any, n: int) -> bytes | None:
 
 
 def _leave_the_loops_cpu() -> None:
-    """Work beside the control loop, not between its turns: when the plant and the companion
-    are pinned to one CPU (the benches do), the forked writer would inherit that pinning."""
+    """Work beside the control loop, not between its turns: the companion pinned to one CPU
+    (``qball-ftc run`` pins every lockstep flight), the forked writer would inherit that
+    pinning; it goes to the other CPUs (a lone flight's plant's, which idles while the
+    companion computes)."""
     mine = os.sched_getaffinity(0)
     others = set(range(os.cpu_count() or 1)) - mine
     if len(mine) == 1 and others:

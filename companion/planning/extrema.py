@@ -80,14 +80,12 @@ class Enclosure(NamedTuple):
     """Per row: ``lower`` and ``upper`` bound every value of the polynomial on [0, 1] and
     every value :func:`extrema` computes for it, rounding included; ``sampled_lo`` and
     ``sampled_hi`` are its least and greatest value at :data:`ENCLOSURE_SAMPLES` points,
-    estimates of the extrema (no bound); ``rounding`` is the widening, which covers a
-    sample's rounding and a Horner value's in :func:`extrema` together."""
+    estimates of the extrema (no bound)."""
 
     lower: np.ndarray
     sampled_lo: np.ndarray
     sampled_hi: np.ndarray
     upper: np.ndarray
-    rounding: np.ndarray
 
 
 def enclosure(coeffs: np.ndarray) -> Enclosure:
@@ -96,9 +94,8 @@ def enclosure(coeffs: np.ndarray) -> Enclosure:
     :data:`ENCLOSURE_PIECES` sub-intervals (a polynomial lies between them), widened by
     the rounding. Every map entry is in [0, 1] and made of sums and products of
     non-negative numbers, so a computed Bernstein coefficient is within about
-    ``3 n eps sum |c_j|`` of the exact one, a sample within ``(n + 1) eps sum |c_j|`` and a
-    Horner value in :func:`extrema` within ``2 n eps sum |c_j|`` of the true value; the
-    widening is :data:`ROUNDING_SAFETY`
+    ``3 n eps sum |c_j|`` of the exact one, and a Horner value in :func:`extrema` within
+    ``2 n eps sum |c_j|`` of the true value; the widening is :data:`ROUNDING_SAFETY`
     ``n eps sum |c_j|`` (the plans' PWM rows have coefficients of 1e10 for values of
     0.03: this, not the Bernstein bound, is what limits the bounds)."""
     pieces, samples = _enclosure_maps(coeffs.shape[1])
@@ -106,11 +103,7 @@ def enclosure(coeffs: np.ndarray) -> Enclosure:
     bern = coeffs @ pieces
     values = coeffs @ samples
     return Enclosure(
-        bern.min(axis=1) - slack,
-        values.min(axis=1),
-        values.max(axis=1),
-        bern.max(axis=1) + slack,
-        slack,
+        bern.min(axis=1) - slack, values.min(axis=1), values.max(axis=1), bern.max(axis=1) + slack
     )
 
 

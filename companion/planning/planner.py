@@ -85,12 +85,12 @@ class _Bounds:
         extrema when they were all computed, else None. On the paper-lab decision 66 of
         136 evaluations solve one row of 12.
 
-        With ``sign_only`` (a search that only asks whether a duration is feasible), a
-        bound whose greatest sample exceeds it by more than the rounding of that sample
-        and of :func:`extrema`'s values together (the enclosure's widening) is exceeded by
-        the full computation too; then no root is solved and the value returned is that
-        lower bound of the worst excess, positive, with no bound or tau (-1, nan). On the
-        paper-lab decision 108 of its 123 infeasible durations are decided so."""
+        With ``sign_only`` (a search that only asks whether a duration is feasible), the
+        row whose samples exceed their bound most is solved first, alone; if its exact
+        extrema exceed a bound, so does the full computation (the same numbers for that
+        row), and the value returned is that excess, a positive lower bound of the worst,
+        with no bound or tau (-1, nan). On the paper-lab decision 108 of its 123
+        infeasible durations are decided so, each by one row's roots."""
         if rows.shape[1] < PRUNE_MIN_COEFFS:  # low degree: the roots cost little
             ext = extrema(rows)
             return (*self.worst(ext), ext)
@@ -99,7 +99,7 @@ class _Bounds:
         can = (np.where(up, e.upper[self.ROW], -e.lower[self.ROW]) - self.bound) / self.scale
         guess = np.where(up, e.sampled_hi[self.ROW], -e.sampled_lo[self.ROW])
         guess = (guess - self.bound) / self.scale
-        if sign_only and (surely := float(np.max(guess - e.rounding[self.ROW] / self.scale))) > 0:
+        if sign_only and (surely := self._surely_exceeded(rows, guess)) > 0.0:
             return surely, -1, float("nan"), None
         keep = np.zeros(rows.shape[0], bool)
         keep[self.ROW[can >= np.max(guess)]] = True
@@ -115,6 +115,19 @@ class _Bounds:
             ext = extrema(rows)
             return (*self.worst(ext), ext)
         return value, j, tau, None
+
+    def _surely_exceeded(self, rows: np.ndarray, sampled: np.ndarray) -> float:
+        """The exact excess of the bounds of the row whose ``sampled`` excess (per bound)
+        is largest, if that is positive; else 0 (a sample is no bound: the roots may miss
+        an extremum the samples see, and only the exact extrema count)."""
+        j = int(np.argmax(sampled))
+        if not sampled[j] > 0.0:
+            return 0.0
+        row = int(self.ROW[j])
+        ext = extrema(rows[row : row + 1])
+        sides = np.flatnonzero(row == self.ROW)
+        peak = np.where(self.SIGN[sides] > 0, ext.max_value[0], -ext.min_value[0])
+        return max(float(np.max((peak - self.bound[sides]) / self.scale[sides])), 0.0)
 
     def excess_at(self, rows: np.ndarray, j: int, tau: float) -> float:
         value = float(np.polynomial.polynomial.polyval(tau, rows[self.ROW[j]]))

@@ -68,3 +68,38 @@ def test_the_table_shows_a_flight_too_short_to_score_with_dashes() -> None:
     }  # fmt: skip
     row = table({"ftc+replan": record}).splitlines()[-1]
     assert row.split()[:5] == ["ftc+replan", "no", "-", "149.94", "-"], row
+
+
+@pytest.mark.parametrize(
+    ("modes", "realtime", "cpus", "expected"),
+    [
+        (["ftc+replan"], False, (1, 0), [(0, 1)]),  # alone: plant and companion apart
+        (["ftc+replan"], True, (), [None]),  # real time: unpinned
+        (["ftc+replan"], False, (), [None]),  # --no-pin, or one CPU
+        (["nominal", "ftc"], False, (1, 0), [(1, 1), (0, 0)]),  # side by side, a CPU each
+    ],
+    ids=["alone", "realtime", "no-pin", "side-by-side"],
+)
+def test_where_the_flights_plant_and_companion_go(
+    tmp_path: Path,
+    monkeypatch: pytest.MonkeyPatch,
+    modes: list[str],
+    realtime: bool,
+    cpus: tuple[int, ...],
+    expected: list[tuple[int, int] | None],
+) -> None:
+    from companion.cli import run
+
+    placed: list[tuple[int, int] | None] = []
+
+    def fly_mode(
+        *args: object, cpus: tuple[int, int] | None, **kwargs: object
+    ) -> dict[str, object]:
+        placed.append(cpus)
+        time.sleep(0.2)  # side by side: both take a CPU before either gives it back
+        return {"ok": False, "error": "not flown"}
+
+    monkeypatch.setattr(run, "fly_mode", fly_mode)
+    job = run.Job(find("paper-lab"), tmp_path / "out", modes)
+    assert run.fly_all([job], realtime, True, None, cpus) == 1  # nothing flew
+    assert sorted(placed, key=str) == sorted(expected, key=str)

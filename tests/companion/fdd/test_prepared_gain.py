@@ -7,9 +7,10 @@ from __future__ import annotations
 from dataclasses import astuple
 
 import numpy as np
+import pytest
 
 from companion.core import CompanionCore
-from companion.fdd.ukf import FaultEstimator
+from companion.fdd.ukf import FaultEstimator, RandomWalkUKF
 from companion.model import ModelParams
 from companion.scenario import CompanionScenario, MissionSpec, Mode
 from companion.state import state_vector
@@ -40,11 +41,21 @@ def _pair() -> tuple[FaultEstimator, FaultEstimator]:
     return FaultEstimator(P, UkfConfig()), FaultEstimator(P, UkfConfig())
 
 
-def test_a_prepared_gain_gives_the_full_updates_estimates_bit_for_bit() -> None:
+def _count_full_updates(est: FaultEstimator, monkeypatch: pytest.MonkeyPatch) -> list[int]:
+    """Every ``predict`` of ``est``'s filter (made only when no prepared gain is used)."""
+    calls: list[int] = []
+    real = est.ukf.predict
+    monkeypatch.setattr(est.ukf, "predict", lambda: calls.append(1) or real())
+    return calls
+
+
+def test_a_prepared_gain_gives_the_full_updates_estimates_bit_for_bit(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
     rng = np.random.default_rng(4)
     ahead, full = _pair()
+    full_updates = _count_full_updates(ahead, monkeypatch)
     pwm = np.full(4, P.hover_pwm_norm)
-    used = 0
     for x in _samples(rng, 400):
         a, b = ahead.step(x, P.control_period_s), full.step(x, P.control_period_s)
         assert _bytes(a) == _bytes(b)
@@ -52,15 +63,16 @@ def test_a_prepared_gain_gives_the_full_updates_estimates_bit_for_bit() -> None:
         ahead.commanded(pwm)
         full.commanded(pwm)
         ahead.prepare()
-        used += ahead._prepared is not None
-    assert used >= 398  # prepared in every period but the first
+    assert full_updates == []  # every update was the prepared gain's (the first has none)
+    assert np.any(ahead.ukf.x != 0.0)  # and the estimate moved
 
 
-def test_a_gap_after_preparing_is_handled_as_without_it() -> None:
+def test_a_gap_after_preparing_is_handled_as_without_it(monkeypatch: pytest.MonkeyPatch) -> None:
     """A sample that does not follow by one period restarts the one-step model: the
     prepared gain is not used, and the estimates stay the full computation's."""
     rng = np.random.default_rng(5)
     ahead, full = _pair()
+    full_updates = _count_full_updates(ahead, monkeypatch)
     pwm = np.full(4, P.hover_pwm_norm)
     for k, x in enumerate(_samples(rng, 200)):
         gap = 3 * P.control_period_s if k % 37 == 36 else P.control_period_s
@@ -69,6 +81,7 @@ def test_a_gap_after_preparing_is_handled_as_without_it() -> None:
         full.commanded(pwm)
         ahead.prepare()
     assert ahead.gaps == full.gaps == 5
+    assert full_updates == []  # after a gap the next period's gain is prepared afresh
 
 
 def test_a_filter_changed_in_place_after_preparing_is_not_corrected_with_the_old_gain() -> None:
@@ -110,13 +123,23 @@ def test_an_error_met_while_preparing_is_raised_where_the_update_would_meet_it()
     assert [t for t in texts if t] == [texts[21]] and "LinAlgError" in str(texts[21])
 
 
-def test_a_flight_with_the_gain_prepared_every_period_is_the_same_flight() -> None:
+def test_a_flight_with_the_gain_prepared_every_period_is_the_same_flight(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
     """The core in one process, the fault diagnosed and compensated, with and without
     ``prepare`` between the periods: every command, estimate and event the same."""
     sc = CompanionScenario(mode=Mode.FTC_REPLAN, mission=MissionSpec(start_at_s=1.0))
     plant_sc = PlantScenario(faults=(ScheduledFault(2, 0.3, 2.0),))
+    full_updates = {True: 0, False: 0}
+    real = RandomWalkUKF.predict
     runs = []
     for prepare in (True, False):
+
+        def counted(ukf: RandomWalkUKF, prepare: bool = prepare) -> None:
+            full_updates[prepare] += 1
+            real(ukf)
+
+        monkeypatch.setattr(RandomWalkUKF, "predict", counted)
         plant = Plant(plant_sc, np.random.default_rng(3))
         core = CompanionCore(sc)
         outs = []
@@ -134,3 +157,4 @@ def test_a_flight_with_the_gain_prepared_every_period_is_the_same_flight() -> No
         runs.append((outs, core.diagnoser.diagnosis))
     assert runs[0][0] == runs[1][0]
     assert runs[0][1] is not None  # the fault was diagnosed
+    assert full_updates[True] == 0 and full_updates[False] == len(runs[1][0]) - 1

@@ -64,13 +64,10 @@ def test_the_enclosure_bounds_the_true_range_and_what_extrema_computes() -> None
     assert checked == 6 * 6
 
 
-def test_a_row_whose_extremum_extrema_misses_is_not_left_out() -> None:
+def _missed_extremum_rows(bounds: planner._Bounds, limits: Limits) -> tuple[np.ndarray, float]:
     """A degree-35 row (a stop's yaw pair) whose interior minimum at tau 0.93 the roots
-    miss: its samples show more than its computed extrema. A constant row whose excess
-    lies in between holds the worst excess of the full computation; the shortcut must
-    not leave it out on the samples' word (found by review)."""
-    limits = replace(POST, yaw_shift_max=0.001, grace_s=0.2)
-    bounds = planner._Bounds(P, limits)
+    miss, its computed maximum just under motor 1's bound, among constant rows in the
+    middle of their ranges; and its sampled excess, more than the computed one."""
     rng = np.random.default_rng(1)
     for _ in range(37):
         stop_rows, _ = _stop_rows(rng, limits)
@@ -82,8 +79,34 @@ def test_a_row_whose_extremum_extrema_misses_is_not_left_out() -> None:
         rows[r, 0] = 0.5 * (hi + lo)
     rows[0] = -stop_rows[8]
     rows[0, 0] += bounds.bound[0] + 0.06524 - 0.0001  # its maximum just under motor 1's bound
+    return rows, (enclosure(rows).sampled_hi[0] - bounds.bound[0]) / bounds.scale[0]
+
+
+def test_a_sign_only_answer_takes_the_roots_word_over_the_samples() -> None:
+    """The samples of the missed-extremum row exceed its bound, its computed extrema do
+    not: the full computation calls the duration feasible, and so must the shortcut (found
+    by review: on the samples' word alone it called it infeasible, and a Brent bracket with
+    two feasible ends then raised)."""
+    limits = replace(POST, yaw_shift_max=0.001, grace_s=0.2)
+    bounds = planner._Bounds(P, limits)
+    rows, sampled = _missed_extremum_rows(bounds, limits)
     computed = (extrema(rows).max_value[0] - bounds.bound[0]) / bounds.scale[0]
-    sampled = (enclosure(rows).sampled_hi[0] - bounds.bound[0]) / bounds.scale[0]
+    rows[0, 0] -= 0.5 * (computed + sampled) * bounds.scale[0]  # between the two
+    full = bounds.worst_of(rows)
+    assert full[0] <= 0.0 < (enclosure(rows).sampled_hi[0] - bounds.bound[0]) / bounds.scale[0]
+    quick = bounds.worst_of(rows, sign_only=True)
+    assert quick[1] >= 0 and quick[:3] == full[:3]
+
+
+def test_a_row_whose_extremum_extrema_misses_is_not_left_out() -> None:
+    """A degree-35 row (a stop's yaw pair) whose interior minimum at tau 0.93 the roots
+    miss: its samples show more than its computed extrema. A constant row whose excess
+    lies in between holds the worst excess of the full computation; the shortcut must
+    not leave it out on the samples' word (found by review)."""
+    limits = replace(POST, yaw_shift_max=0.001, grace_s=0.2)
+    bounds = planner._Bounds(P, limits)
+    rows, sampled = _missed_extremum_rows(bounds, limits)
+    computed = (extrema(rows).max_value[0] - bounds.bound[0]) / bounds.scale[0]
     assert sampled > computed  # the roots miss the extremum the samples see
     rows[1, 0] = bounds.bound[1] + 0.5 * (computed + sampled) * bounds.scale[1]
     full = bounds.worst(extrema(rows))
@@ -126,8 +149,9 @@ def test_a_sign_only_answer_is_exact_or_a_lower_bound_of_a_positive_excess(
     limits: Limits, monkeypatch: pytest.MonkeyPatch
 ) -> None:
     """Asked only for the sign, ``worst_of`` either answers as in full, bit for bit, or
-    (no bound named) with a positive value at most the full computation's excess; a
-    duration the full computation finds feasible is never called infeasible."""
+    (no bound named) with a positive value at most the full computation's excess, from
+    one row's roots; a duration the full computation finds feasible is never called
+    infeasible."""
     rng = np.random.default_rng(23)
     bounds = planner._Bounds(P, limits)
     real = planner.extrema
@@ -150,7 +174,7 @@ def test_a_sign_only_answer_is_exact_or_a_lower_bound_of_a_positive_excess(
             assert quick[1:3] == full[1:3]
             continue
         shortcut += 1
-        assert not roots  # no eigenvalue problem solved
+        assert roots == [1]  # one row's eigenvalue problem solved
         assert 0.0 < quick[0] <= full[0]
     assert 0 < shortcut < 150  # both paths taken
 
