@@ -3,7 +3,7 @@
 ``lone_cpus``, lockstep, recording on), then its PNG, with the time of each line the
 companion prints.
 
-    OPENBLAS_NUM_THREADS=1 python bench/startup_timeline.py [--duration-s 2]
+    OPENBLAS_NUM_THREADS=1 python bench/startup_timeline.py [--duration-s 2] [--no-pin]
 """
 
 from __future__ import annotations
@@ -15,13 +15,14 @@ import time
 from pathlib import Path
 
 from companion import scenario as scenario_mod
-from companion.flights.process import fly_mode
+from companion.flights.process import fly_mode, lone_cpus
 from companion.log.report import import_pyplot, report
 
 
 def main() -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--duration-s", type=float, default=2.0)
+    p.add_argument("--no-pin", action="store_true", help="as run --no-pin: unpinned")
     args = p.parse_args()
     t0 = time.perf_counter()
 
@@ -38,7 +39,13 @@ def main() -> int:
         )
         t0 = time.perf_counter()
         stamp("flight starts")
-        record = fly_mode(scenario, Path(tmp), "ftc+replan", on_line=lambda line: stamp(line[:80]))
+        record = fly_mode(
+            scenario,
+            Path(tmp),
+            "ftc+replan",
+            cpus=None if args.no_pin else lone_cpus(),
+            on_line=lambda line: stamp(line[:80]),
+        )
         stamp(f"both processes gone (ok {record['ok']})")
         report(Path(tmp) / "ftc+replan.mcap", Path(tmp))
         stamp("PNG and summary written")
