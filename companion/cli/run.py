@@ -125,22 +125,25 @@ def fly_all(
             raise ConfigError(f"--out {job.out}: cannot create ({exc.strerror})") from None
     flights = [(job, mode) for job in jobs for mode in job.modes]
     side_by_side = len(cpus) > 1 and len(flights) > 1 and not realtime
-    # The figures need pyplot once a flight is down: import it while the first one flies.
-    alone = len(flights) == 1 and bool(loop_cpus())  # loop_cpus: () on one CPU
-    threading.Thread(
-        target=_import_pyplot_meanwhile, args=(alone,), name="import-pyplot", daemon=True
-    ).start()
-
     # A slot is where a flight's plant and companion go (None: unpinned) and a bar's line;
     # a flight takes a free one. Side by side a flight has one CPU; a flight alone (in
     # lockstep, on several CPUs) puts them on two: the companion does half its period's
     # work while the plant steps (flights/process.py, lone_cpus).
     slots: queue.Queue[tuple[tuple[int, int] | None, int]] = queue.Queue()
+    lone = None if realtime or len(flights) > 1 else lone_cpus(cpus)
     if side_by_side:
         for k, cpu in enumerate(cpus):
             slots.put(((cpu, cpu), k))
     else:
-        slots.put((None if realtime or len(flights) > 1 else lone_cpus(cpus), 0))
+        slots.put((lone, 0))
+    # The figures need pyplot once a flight is down: import it while the first one flies.
+    unpinned_alone = len(flights) == 1 and lone is None and bool(loop_cpus())
+    threading.Thread(
+        target=_import_pyplot_meanwhile,
+        args=(unpinned_alone,),
+        name="import-pyplot",
+        daemon=True,
+    ).start()
     bars = FlightBars()
 
     def one(job: Job, mode: str) -> dict[str, Any]:
@@ -184,14 +187,16 @@ def fly_all(
 
 def _import_pyplot_meanwhile(low_priority: bool) -> None:
     """Import the report and pyplot (0.33 s of CPU) on this thread, at the lowest priority
-    if ``low_priority`` (one flight, several CPUs): on Linux a thread has its own nice
-    value, so the children's start-up (the companion's imports and design, the critical
-    path of a flight) gets the CPUs first and the import fills the gaps of the other CPU.
-    Not with several flights: side by side there are no gaps, and in turn the next
-    flight's children would take the CPU while the first figure waits for the starved
-    import (the demo took 1.5 s longer); nor on one CPU. The report is imported here, not
-    with this module, for the same reason (its mcap reader, and tqdm, before the first
-    flight starts)."""
+    if ``low_priority`` (one flight, unpinned, several CPUs): on Linux a thread has its
+    own nice value, so the children's start-up (the companion's imports and design, the
+    critical path of a flight) gets the CPUs first and the import fills the gaps of the
+    other CPU. Not with several flights: side by side there are no gaps, and in turn the
+    next flight's children would take the CPU while the first figure waits for the starved
+    import (the demo took 1.5 s longer); nor on one CPU; nor for a flight alone pinned to
+    two CPUs, whose children have their CPUs anyway (a 2 s flight of ``run`` 1.139 s at
+    nice 19, 1.113 s without, medians of 8, alternating). The report is imported here,
+    not with this module, for the same reason (its mcap reader, and tqdm, before the
+    first flight starts)."""
     if low_priority and sys.platform.startswith("linux"):  # a thread's own nice value
         with contextlib.suppress(OSError):
             os.setpriority(os.PRIO_PROCESS, threading.get_native_id(), 19)
