@@ -19,7 +19,7 @@ from pathlib import Path
 from typing import Any
 
 from companion.errors import ConfigError
-from companion.flights.process import fly_mode, loop_cpus
+from companion.flights.process import fly_mode, lone_cpus, loop_cpus
 
 
 @dataclass(frozen=True)
@@ -40,15 +40,16 @@ class Outcome:
     mcap: bytes | None = None
 
 
-def fly_task(task: Task, cpu: int | None = None) -> Outcome:
-    """Fly one run as two processes in a temporary folder (on whichever machine runs it)."""
+def fly_task(task: Task, cpus: tuple[int, int] | None = None) -> Outcome:
+    """Fly one run as two processes in a temporary folder (on whichever machine runs it),
+    pinned to ``cpus`` (the plant's and the companion's, as ``fly_mode`` takes them)."""
     t0 = time.monotonic()
     with tempfile.TemporaryDirectory(prefix=f"qball-{task.run_id}-") as tmp:
         folder = Path(tmp)
         scenario = folder / "scenario.toml"
         scenario.write_text(task.scenario_toml, encoding="utf-8")
         try:
-            record = fly_mode(scenario, folder, task.mode, cpus=None if cpu is None else (cpu, cpu))
+            record = fly_mode(scenario, folder, task.mode, cpus=cpus)
         except ConfigError as exc:  # the plant refused the scenario or did not start
             record = {"ok": False, "error": str(exc)}
         except Exception as exc:  # a run's bug is its own row, not the campaign's end
@@ -70,23 +71,27 @@ def fly_task(task: Task, cpu: int | None = None) -> Outcome:
 
 
 def run_local(tasks: Iterable[Task], workers: int, on_done: Callable[[Outcome], None]) -> None:
-    """``workers`` flights at a time on this machine. With no more workers than CPUs each
-    holds one CPU, its plant and companion pinned to it (as ``qball-ftc run`` flies several
-    modes side by side).
+    """``workers`` flights at a time on this machine, placed as ``qball-ftc run`` places
+    its flights: one worker's plant and companion on two CPUs (``lone_cpus``); with more,
+    but no more than CPUs, each worker holds one CPU, its plant and companion pinned to it;
+    with more workers than CPUs unpinned.
 
     On Ctrl-C the runs not started are dropped, the ones in the air end (they got the
     signal too, from a terminal) and are reported, then the interrupt goes on."""
     cpus = loop_cpus()
-    slots: queue.Queue[int | None] = queue.Queue()
+    slots: queue.Queue[tuple[int, int] | None] = queue.Queue()
     for k in range(workers):
-        slots.put(cpus[k] if workers <= len(cpus) else None)
+        if workers == 1:
+            slots.put(lone_cpus(cpus))
+        else:
+            slots.put((cpus[k], cpus[k]) if workers <= len(cpus) else None)
 
     def one(task: Task) -> Outcome:
-        cpu = slots.get()
+        placement = slots.get()
         try:
-            return fly_task(task, cpu)
+            return fly_task(task, placement)
         finally:
-            slots.put(cpu)
+            slots.put(placement)
 
     pool = ThreadPoolExecutor(workers)
     futures = [pool.submit(one, t) for t in tasks]

@@ -194,3 +194,38 @@ def test_the_report_counts_per_mode_and_draws_the_grid(tmp_path: Path) -> None:
     assert grid is not None
     assert "ftc\n  onset  3.000 s  .X" in grid and "ftc+replan\n  onset  3.000 s  .s" in grid
     assert campaign_report.grid([*rows, rows[0]]) is None  # two runs in a cell: no grid
+
+
+@pytest.mark.parametrize(
+    ("workers", "expected"),
+    [
+        (1, [(0, 1)]),  # one at a time, as `run` flies one mode: plant and companion apart
+        (2, [(1, 1), (0, 0)]),  # a CPU each, as `run` flies modes side by side
+        (3, [None, None, None]),  # more workers than CPUs: unpinned
+    ],
+    ids=["one", "a-cpu-each", "oversubscribed"],
+)
+def test_where_a_local_workers_flight_goes(
+    monkeypatch: pytest.MonkeyPatch, workers: int, expected: list[tuple[int, int] | None]
+) -> None:
+    import threading
+    import time
+
+    from companion.flights import execute
+
+    placed: list[tuple[int, int] | None] = []
+    gate = threading.Barrier(workers, timeout=10)
+
+    def fly_mode(*args: object, cpus: tuple[int, int] | None, **kw: object) -> dict[str, object]:
+        placed.append(cpus)
+        gate.wait()  # every worker holds its slot before any gives it back
+        time.sleep(0.01)
+        return {"ok": False, "error": "not flown"}
+
+    monkeypatch.setattr(execute, "fly_mode", fly_mode)
+    monkeypatch.setattr(execute, "loop_cpus", lambda: (1, 0))
+    tasks = [execute.Task(str(k), BASE, "ftc") for k in range(workers)]
+    outcomes: list[Outcome] = []
+    execute.run_local(tasks, workers, outcomes.append)
+    assert [o.error for o in outcomes] == ["not flown"] * workers
+    assert sorted(placed, key=str) == sorted(expected, key=str)
