@@ -1,10 +1,11 @@
 """Every frame and every decision to one MCAP file per run (SPEC 5, 7.4), off the control loop.
 
-The control loop only appends compact records to a batch and, once per period, writes
+The control loop only appends compact records to a batch and, every few periods, writes
 the pickled batch to a non-blocking pipe; a *separate process* (no GIL shared with the
-loop) turns the records into JSON views, adds them to the ``mcap`` writer (64 KiB zstd
-chunks: a third smaller than LZ4 at the same speed) and flushes a chunk at least every
-quarter second, so a ``kill -9`` of both loses at most that. A batch the pipe cannot
+loop; it yields its CPU after every record while it keeps up) turns the records into
+JSON views, adds them to the ``mcap`` writer (64 KiB zstd chunks: a third smaller than
+LZ4 at the same speed) and flushes a chunk at least every quarter second, so a
+``kill -9`` of both loses at most that. A batch the pipe cannot
 take is dropped and counted, never waited for.
 Raw MAVLink frames are stored byte for byte from ``get_msgbuf()``; the decoded views
 carry JSON schemas, the vehicle and the reference also as ``foxglove.PoseInFrame``.
@@ -20,6 +21,7 @@ import os
 import pickle
 import signal
 import struct
+import termios
 from collections.abc import Iterator
 from importlib import metadata as importlib_metadata
 from pathlib import Path
@@ -32,6 +34,11 @@ FLUSH_PERIOD_NS = 250_000_000  # of log time: a kill -9 loses at most this and w
 PIPE_BYTES = 1 << 20  # Linux lets an unprivileged process ask for up to 1 MiB
 BACKLOG_LIMIT = 4 << 20  # unsent bytes kept before new batches are dropped
 BATCH_PERIODS = 10  # 50 ms of control periods per write
+# While no more than this waits in the pipe, the writer yields the CPU after every record:
+# a lone flight's plant, woken on the writer's CPU, steps at once instead of after the
+# writer's batch (docs/BENCHMARKS.md, issue 13's thirteenth session). Further behind (on a
+# CPU a flight beside it keeps busy), it takes its fair share and catches up.
+YIELD_BACKLOG_BYTES = 64 << 10
 _LEN = struct.Struct("<I")
 
 
@@ -149,23 +156,23 @@ def _writer_main(
         seq: dict[str, int] = {}
         last_flush_ns: int | None = None
         tail: dict[str, Any] | None = None
-        for key, log_ns, pub_ns, payload in _records(pipe):
-            if key == "close":
-                tail = payload
-                continue
-            records = build_views(log_ns, pub_ns, payload) if key == "step" else [(key, payload)]
-            for k, p in records:
-                data = p if isinstance(p, bytes) else json.dumps(p, separators=(",", ":")).encode()
-                seq[k] = seq.get(k, 0) + 1
-                w.add_message(ids[k], log_ns, data, pub_ns, seq[k])
-            # Flush on log time: the wall clock in real time, simulation time in
-            # lockstep (faster than the wall, and the same chunks in every run). Log time
-            # that goes back (a restarted plant in lockstep) starts the count again.
-            if last_flush_ns is None or log_ns < last_flush_ns:
-                last_flush_ns = log_ns
-            elif log_ns - last_flush_ns >= FLUSH_PERIOD_NS:
-                w.flush()
-                last_flush_ns = log_ns
+        for batch in _batches(pipe):
+            keeping_up = _waiting_bytes(fd) <= YIELD_BACKLOG_BYTES
+            for key, log_ns, pub_ns, payload in batch:
+                if key == "close":
+                    tail = payload
+                    continue
+                _add(w, ids, seq, key, log_ns, pub_ns, payload)
+                # Flush on log time: the wall clock in real time, simulation time in
+                # lockstep (faster than the wall, and the same chunks in every run). Log
+                # time that goes back (a restarted plant in lockstep) starts the count again.
+                if last_flush_ns is None or log_ns < last_flush_ns:
+                    last_flush_ns = log_ns
+                elif log_ns - last_flush_ns >= FLUSH_PERIOD_NS:
+                    w.flush()
+                    last_flush_ns = log_ns
+                if keeping_up:
+                    os.sched_yield()  # a plant or companion woken meanwhile goes first
         if tail is not None:
             _add_tail(w, tail)
         w.finish()
@@ -190,9 +197,27 @@ def _start(f: Any, scenario_text: str, info: dict[str, str]) -> tuple[Any, dict[
     return w, ids
 
 
-def _records(pipe: Any) -> Iterator[tuple[str, int, int, Any]]:
-    """Every record the loop sent, batch by batch, up to the batch that closes the log; if
-    the loop's process is gone first, what arrived (the log is indexed all the same)."""
+def _add(
+    w: Any,
+    ids: dict[str, int],
+    seq: dict[str, int],
+    key: str,
+    log_ns: int,
+    pub_ns: int,
+    payload: Any,
+) -> None:
+    """One record as its MCAP messages: a period's numbers as their decoded views, a frame
+    byte for byte, anything else as JSON."""
+    records = build_views(log_ns, pub_ns, payload) if key == "step" else [(key, payload)]
+    for k, p in records:
+        data = p if isinstance(p, bytes) else json.dumps(p, separators=(",", ":")).encode()
+        seq[k] = seq.get(k, 0) + 1
+        w.add_message(ids[k], log_ns, data, pub_ns, seq[k])
+
+
+def _batches(pipe: Any) -> Iterator[list[tuple[str, int, int, Any]]]:
+    """Every batch the loop sent, up to the one that closes the log; if the loop's process
+    is gone first, what arrived (the log is indexed all the same)."""
     while True:
         head = _read_exact(pipe, _LEN.size)
         if head is None:
@@ -201,9 +226,17 @@ def _records(pipe: Any) -> Iterator[tuple[str, int, int, Any]]:
         if body is None:
             return
         batch = pickle.loads(body)
-        yield from batch
+        yield batch
         if any(record[0] == "close" for record in batch):
             return
+
+
+def _waiting_bytes(fd: int) -> int:
+    """Bytes the loop has written to the pipe that the writer has not read yet."""
+    try:
+        return struct.unpack("i", fcntl.ioctl(fd, termios.FIONREAD, b"\0\0\0\0"))[0]
+    except OSError:
+        return 0
 
 
 def _add_tail(w: Any, tail: dict[str, Any]) -> None:

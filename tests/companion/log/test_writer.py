@@ -4,8 +4,12 @@ period's numbers are recorded after its command was sent (session.py)."""
 from __future__ import annotations
 
 import json
+import os
 from pathlib import Path
 
+import pytest
+
+from companion.log import writer
 from companion.log.reader import messages_as_written
 from companion.log.writer import Recorder
 
@@ -30,3 +34,39 @@ def test_records_made_after_the_command_go_before_it(tmp_path: Path) -> None:
         for period in range(3)
         for item in (b"state %d" % period, b"decided %d" % period, b"command %d" % period)
     ]
+
+
+def test_the_writer_sees_what_waits_in_the_pipe() -> None:
+    read_fd, write_fd = os.pipe()
+    try:
+        assert writer._waiting_bytes(read_fd) == 0
+        os.write(write_fd, b"x" * 1000)
+        assert writer._waiting_bytes(read_fd) == 1000
+        os.read(read_fd, 400)
+        assert writer._waiting_bytes(read_fd) == 600
+    finally:
+        os.close(read_fd)
+        os.close(write_fd)
+
+
+def test_a_writer_far_behind_the_loop_loses_nothing(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """Periods sent faster than the writer stores them: it stops yielding its CPU after
+    every record (more than YIELD_BACKLOG_BYTES wait) and catches up, and yields again once
+    it has; every record is in the log, in order."""
+    yields = tmp_path / "yields"
+    fd = os.open(yields, os.O_WRONLY | os.O_CREAT | os.O_APPEND)
+    monkeypatch.setattr(writer.os, "sched_yield", lambda: os.write(fd, b"y"))  # forked along
+    rec = Recorder(tmp_path / "run.mcap", "", {})
+    periods = 3000
+    for period in range(periods):
+        t_ns = period * 5_000_000
+        rec.raw("plant_rx", b"state %d " % period + bytes(200), t_ns, t_ns)
+        rec.end_step()
+    rec.close()
+    assert rec.dropped == 0
+    got = [m.data for m in messages_as_written(tmp_path / "run.mcap", TOPICS)]
+    assert got == [b"state %d " % period + bytes(200) for period in range(periods)]
+    os.close(fd)
+    assert 0 < len(yields.read_bytes()) < periods
