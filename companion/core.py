@@ -9,6 +9,7 @@ from __future__ import annotations
 import math
 from concurrent.futures import Executor, Future
 from dataclasses import dataclass, replace
+from typing import NamedTuple
 
 import numpy as np
 
@@ -33,7 +34,7 @@ from companion.mission import Mission
 from companion.model import ModelParams
 from companion.planning.certificate import Certificate
 from companion.planning.quadrotor import Limits, feedforward_wrench, mixer, reference_state
-from companion.pwm import quantize
+from companion.pwm import pwm_norm_to_us, quantize
 from companion.recovery import Recovery
 from companion.replan_config import AllocationKind
 from companion.requests import GoTo, Land, Request, SetParam, StartRoute, Terminate, UploadRoute
@@ -52,6 +53,7 @@ class StepOutput:
 
     t_s: float
     pwm_norm: np.ndarray  # the command sent: compensated, saturated, on the 1 us grid
+    pwm_us: list[int]  # the same on the wire (SPEC 2.2)
     saturated: np.ndarray  # which motors the saturation clipped
     reference: np.ndarray  # flat-output derivatives (5, 3), paper frame
     x_ref: np.ndarray  # expected state (43)
@@ -98,6 +100,19 @@ FORECAST_SETTLE_S = 2.0  # the forecast runs on this long after the reference co
 FORECAST_MAX_S = 20.0
 MAX_INTEGRATION_STEP_S = 0.05  # a gap in the telemetry never winds the integrators up further
 LANDED_M = 0.05  # a landing's reference at rest and the vehicle this low: motors stop
+
+
+class _Unsettled(NamedTuple):
+    """What a step leaves to :meth:`CompanionCore.settle`: the PWM sent, for the motor lag,
+    and the integrators' step (:meth:`LqrController.integrate`'s arguments)."""
+
+    pwm: np.ndarray
+    x: np.ndarray
+    x_ref: np.ndarray
+    hold: bool
+    dt_s: float
+    yaw_given_up_nm: float
+    thrust_given_up_n: float
 
 
 @dataclass(frozen=True)
@@ -158,9 +173,11 @@ class CompanionCore:
         # A levelled vehicle stopped while it spins keeps yaw free until the spin is slower
         # than the yaw limit (stopping the spin would cost thrust it has not got).
         self._spinning_stop = False
+        self._unsettled: _Unsettled | None = None  # the last step's rest (settle)
 
     def step(self, t_s: float, x: np.ndarray) -> StepOutput:
         """One control period from the measured state ``x`` (12, paper frame) at ``t_s``."""
+        self.settle()
         p = self.params
         first = self._last_t_s is None
         dt = p.control_period_s if self._last_t_s is None else t_s - self._last_t_s
@@ -224,12 +241,13 @@ class CompanionCore:
         if self.motors_stopped:
             pwm_cmd = np.zeros(4)  # lost control (never spin up a vehicle on its back), or asked
         pwm, clipped = saturate(pwm_cmd, p.pwm_max_norm)
-        pwm = quantize(pwm, p.pwm_max_norm)
-        self.estimator.commanded(pwm)
+        pwm_us = pwm_norm_to_us(pwm, p.pwm_max_norm)
+        pwm = quantize(pwm_us, p.pwm_max_norm)
         self._last_pwm = pwm
         hold = bool(clipped.any()) or self.motors_stopped  # anti-windup, or stopped
         dt_int = min(max(dt, 0.0), MAX_INTEGRATION_STEP_S)
-        self.controller.integrate(
+        self._unsettled = _Unsettled(
+            pwm,
             xc,
             x_ref_c,
             hold,
@@ -240,6 +258,7 @@ class CompanionCore:
         return StepOutput(
             t_s,
             pwm,
+            pwm_us,
             clipped,
             derivs,
             x_ref,
@@ -252,10 +271,25 @@ class CompanionCore:
             thrust_shift,
         )
 
+    def settle(self) -> None:
+        """The rest of the period :meth:`step` decided, which its command does not wait for:
+        the estimator's motor lag advanced under the PWM sent and the integrators' step
+        (anti-windup). The session calls it once the command is out; :meth:`step`,
+        :meth:`prepare` and :meth:`request` call it first if it was not, so nothing sees
+        the core in between."""
+        u, self._unsettled = self._unsettled, None
+        if u is None:
+            return
+        self.estimator.commanded(u.pwm)
+        self.controller.integrate(
+            u.x, u.x_ref, u.hold, u.dt_s, u.yaw_given_up_nm, u.thrust_given_up_n
+        )
+
     def prepare(self) -> None:
         """Work for the next period that needs no new state, done once the command is out
         (while the plant steps): the estimator's next gain. Optional: :meth:`step` gives
         the same output without it."""
+        self.settle()
         self.estimator.prepare()
 
     @property
@@ -579,6 +613,7 @@ class CompanionCore:
     def request(self, t_s: float, req: Request) -> Event:
         """A ground station's request (companion/requests.py), carried out or refused; the
         event also comes out of the next step."""
+        self.settle()
         event = self._carry_out(t_s, req)
         self.report(event)
         return event

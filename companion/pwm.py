@@ -16,9 +16,8 @@ def pwm_norm_to_us(pwm_norm: np.ndarray, pwm_max: float) -> list[int]:
     ]
 
 
-def quantize(pwm_norm: np.ndarray, pwm_max: float) -> np.ndarray:
-    """The normalised PWM the plant will actually apply after the microsecond rounding
-    (plain floats, the same operations in the same order as numpy's element by element)."""
-    return np.array(
-        [pwm_max * (us - PWM_MIN_US) / PWM_SPAN_US for us in pwm_norm_to_us(pwm_norm, pwm_max)]
-    )
+def quantize(pwm_us: list[int], pwm_max: float) -> np.ndarray:
+    """The normalised PWM the plant will actually apply of ``pwm_us`` (:func:`pwm_norm_to_us`
+    of a command): plain floats, the same operations in the same order as numpy's element
+    by element. Mapped back to microseconds it gives ``pwm_us`` again (a test holds it)."""
+    return np.array([pwm_max * (us - PWM_MIN_US) / PWM_SPAN_US for us in pwm_us])

@@ -33,7 +33,6 @@ from companion.link.udp import Link
 from companion.log.record import record_request, record_step
 from companion.log.scoring import Metrics
 from companion.log.writer import Recorder
-from companion.pwm import pwm_norm_to_us
 from companion.searches import SearchesAfterSend
 
 PLANT_LINK_ID = 1  # MAVLink 2 signing link id of the companion's plant link
@@ -104,7 +103,7 @@ class Session:
             command = self.codec.servo_output_raw_encode(
                 u32(t_ms * 1000),
                 0,
-                *pwm_norm_to_us(out.pwm_norm, self.core.params.pwm_max_norm),
+                *out.pwm_us,
                 0,
                 0,
                 0,
@@ -118,6 +117,7 @@ class Session:
             heartbeat = self._plant_heartbeat(step)
             self._send_plant(command.pack(self.codec))
             self._latency_us[min((time.perf_counter_ns() - t_in) // 1000, LATENCY_BINS_US - 1)] += 1
+            self.core.settle()
             if isinstance(self.core.searches, SearchesAfterSend):  # asked for this period
                 self.core.searches.start()
             self._after_send(step, out, x, mark, log_ns, heartbeat)

@@ -30,7 +30,6 @@ from companion.link.codec import new_codec, parse_datagram, u32
 from companion.link.telemetry import StateAssembler
 from companion.link.udp import open_link
 from companion.log.reader import messages, metadata
-from companion.pwm import pwm_norm_to_us
 from companion.requests import GoTo, Request, from_record
 
 MOTORS = ("servo1_raw", "servo2_raw", "servo3_raw", "servo4_raw")
@@ -120,7 +119,7 @@ def rerun(
             if searches is not None:
                 searches.release(t_s)
             out = core.step(t_s, x)
-            cmd = tuple(pwm_norm_to_us(out.pwm_norm, sc.model.pwm_max_norm))
+            cmd = tuple(out.pwm_us)
             want = recorded_cmds[u32(last_ms * 1000)]
             for i, (a, b) in enumerate(zip(want, cmd, strict=True)):
                 if a != b and len(diffs) < max_differences:

@@ -126,17 +126,18 @@ def test_an_error_met_while_preparing_is_raised_where_the_update_would_meet_it()
 def test_a_flight_with_the_gain_prepared_every_period_is_the_same_flight(
     monkeypatch: pytest.MonkeyPatch,
 ) -> None:
-    """The core in one process, the fault diagnosed and compensated, with and without
-    ``prepare`` between the periods: every command, estimate and event the same."""
+    """The core in one process, the fault diagnosed and compensated, with ``prepare``
+    between the periods, with only ``settle`` (the session's call once the command is out)
+    and with neither: every command, estimate and event the same."""
     sc = CompanionScenario(mode=Mode.FTC_REPLAN, mission=MissionSpec(start_at_s=1.0))
     plant_sc = PlantScenario(faults=(ScheduledFault(2, 0.3, 2.0),))
-    full_updates = {True: 0, False: 0}
+    full_updates = {"prepare": 0, "settle": 0, "neither": 0}
     real = RandomWalkUKF.predict
     runs = []
-    for prepare in (True, False):
+    for between in full_updates:
 
-        def counted(ukf: RandomWalkUKF, prepare: bool = prepare) -> None:
-            full_updates[prepare] += 1
+        def counted(ukf: RandomWalkUKF, between: str = between) -> None:
+            full_updates[between] += 1
             real(ukf)
 
         monkeypatch.setattr(RandomWalkUKF, "predict", counted)
@@ -150,11 +151,14 @@ def test_a_flight_with_the_gain_prepared_every_period_is_the_same_flight(
             outs.append(
                 (out.pwm_norm.tobytes(), *_bytes(out.estimate), [e.text for e in out.events])
             )
-            if prepare:
+            if between == "prepare":
                 core.prepare()
+            elif between == "settle":
+                core.settle()
             p1, p2, p3, p4 = (float(u) for u in out.pwm_norm)
             plant.step((p1, p2, p3, p4))
         runs.append((outs, core.diagnoser.diagnosis))
-    assert runs[0][0] == runs[1][0]
+    assert runs[0][0] == runs[1][0] == runs[2][0]
     assert runs[0][1] is not None  # the fault was diagnosed
-    assert full_updates[True] == 0 and full_updates[False] == len(runs[1][0]) - 1
+    steps = len(runs[0][0])
+    assert full_updates == {"prepare": 0, "settle": steps - 1, "neither": steps - 1}

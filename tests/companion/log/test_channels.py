@@ -28,6 +28,7 @@ def _distinct_step() -> tuple[StepOutput, np.ndarray]:
     out = StepOutput(
         t_s=float(next(counter)),
         pwm_norm=nums(4),
+        pwm_us=[1500, 1501, 1502, 1503],
         saturated=np.array([True, False, True, False]),
         reference=reference,
         x_ref=x_ref,
