@@ -10,11 +10,11 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from companion.flights.process import lone_cpus, loop_cpu
+from companion.flights.process import common_args, lone_cpus, loop_cpu
 
 # Where a flight's plant and companion go: "lone" as ``qball-ftc run`` flies one flight
-# (two CPUs, flights/process.py ``lone_cpus``), "shared" as it flies several side by side
-# (both on one CPU), "free" unpinned.
+# (two CPUs, flights/process.py ``lone_cpus``, each polling for the other's frames),
+# "shared" as it flies several side by side (both on one CPU), "free" unpinned.
 PLACEMENTS = ("lone", "shared", "free")
 
 
@@ -53,6 +53,8 @@ def flight(
     summary."""
     env = dict(os.environ, OPENBLAS_NUM_THREADS="1")
     plant_cpu, companion_cpu = _cpus(placement)
+    pinned = None if plant_cpu is None or companion_cpu is None else (plant_cpu, companion_cpu)
+    both = common_args(False, None, pinned)  # as qball-ftc run: polling when apart
     plant = subprocess.Popen(
         [
             sys.executable,
@@ -62,6 +64,7 @@ def flight(
             "udpin:127.0.0.1:0",
             "--scenario",
             str(scenario),
+            *both,
         ],
         stdout=subprocess.PIPE,
         stderr=subprocess.DEVNULL,
@@ -85,6 +88,7 @@ def flight(
             "--quiet",
             "--result",
             str(result),
+            *both,
             *extra,
         ],
         env=env,

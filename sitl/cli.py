@@ -22,6 +22,8 @@ from sitl.plant import Plant
 from sitl.scenario import Failsafe
 from sitl.server import Stop, run
 
+MAX_POLL_US = 1_000_000
+
 
 class _Parser(argparse.ArgumentParser):
     def error(self, message: str) -> NoReturn:
@@ -86,6 +88,14 @@ def build_parser() -> argparse.ArgumentParser:
         help="MAVLink 2 signing: a 32-byte key file, or a passphrase file (SHA-256, as "
         "MAVProxy's 'signing setup'); commands must then be signed",
     )
+    p.add_argument(
+        "--poll-us",
+        type=int,
+        default=0,
+        metavar="US",
+        help="lockstep: poll for the next command up to US microseconds before sleeping, "
+        "for a plant with a CPU of its own (qball-ftc run: a flight alone; default 0)",
+    )
     return p
 
 
@@ -114,6 +124,10 @@ def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
         host, port = parse_listen_url(args.listen)
+        if not 0 <= args.poll_us <= MAX_POLL_US:
+            raise ConfigError(f"--poll-us {args.poll_us}: expected 0..{MAX_POLL_US}")
+        if args.poll_us and args.realtime:
+            raise ConfigError("--poll-us is for lockstep (real time keeps the wall clock)")
         sc = configure(args)
         key = load_signing_key(args.signing_key) if args.signing_key else None
         if args.listen_fd is not None:
@@ -143,7 +157,7 @@ def main(argv: list[str] | None = None) -> int:
         flush=True,
     )
     try:
-        run(endpoint, link, stop)
+        run(endpoint, link, stop, args.poll_us / 1e6)
     finally:
         stop.close()
         link.close()

@@ -4,8 +4,10 @@ from __future__ import annotations
 
 import contextlib
 import ipaddress
+import os
 import select
 import socket
+import time
 
 from sitl.errors import ConfigError
 
@@ -74,19 +76,30 @@ class UdpServer:
         return host, port
 
     def recv(
-        self, timeout_s: float, wake: socket.socket | None = None
+        self, timeout_s: float, wake: socket.socket | None = None, poll_s: float = 0.0
     ) -> list[tuple[bytes, tuple[str, int]]]:
         """Wait up to ``timeout_s`` for traffic (or for ``wake`` to become readable: a
-        signal), then drain every queued datagram."""
+        signal), then drain every queued datagram. With ``poll_s``, first poll the socket
+        for up to that long, yielding the CPU to anything else that is runnable, and only
+        then sleep: a process with a CPU of its own is then not woken for each datagram
+        (on this kind of VM the wake-up costs as much as a lockstep step's work)."""
+        if poll_s > 0.0:
+            deadline = time.monotonic() + poll_s
+            while not (out := self._drain()) and time.monotonic() < deadline:
+                os.sched_yield()
+            if out:
+                return out
         watched = [self.sock] if wake is None else [self.sock, wake]
         ready, _, _ = select.select(watched, [], [], max(timeout_s, 0.0))
-        out: list[tuple[bytes, tuple[str, int]]] = []
         if wake is not None and wake in ready:  # read it empty: the next wait waits again
             with contextlib.suppress(BlockingIOError, InterruptedError):
                 while wake.recv(64):
                     pass
-        if self.sock not in ready:
-            return out
+        return self._drain() if self.sock in ready else []
+
+    def _drain(self) -> list[tuple[bytes, tuple[str, int]]]:
+        """Every datagram queued now (none: an empty list)."""
+        out: list[tuple[bytes, tuple[str, int]]] = []
         while True:
             try:
                 data, addr = self.sock.recvfrom(MAX_DATAGRAM)

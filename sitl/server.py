@@ -52,18 +52,19 @@ def _send_all(link: UdpServer, out: Outgoing) -> None:
         link.send(data, addr)
 
 
-def run(endpoint: PlantEndpoint, link: UdpServer, stop: Stop) -> None:
-    """Serve until ``stop`` is requested."""
+def run(endpoint: PlantEndpoint, link: UdpServer, stop: Stop, poll_s: float = 0.0) -> None:
+    """Serve until ``stop`` is requested. ``poll_s`` (lockstep): how long to poll for the
+    next command before sleeping (:meth:`UdpServer.recv`)."""
     if endpoint.mode is TimeMode.LOCKSTEP:
-        _run_lockstep(endpoint, link, stop)
+        _run_lockstep(endpoint, link, stop, poll_s)
     else:
         _run_realtime(endpoint, link, stop)
 
 
-def _run_lockstep(endpoint: PlantEndpoint, link: UdpServer, stop: Stop) -> None:
+def _run_lockstep(endpoint: PlantEndpoint, link: UdpServer, stop: Stop, poll_s: float) -> None:
     next_house = 0.0
     while not stop.requested:
-        for data, addr in link.recv(HOUSEKEEPING_PERIOD_S, stop.wake):
+        for data, addr in link.recv(HOUSEKEEPING_PERIOD_S, stop.wake, poll_s):
             _send_all(link, endpoint.on_datagram(data, addr, time.monotonic()))
         now = time.monotonic()
         if now >= next_house:

@@ -36,6 +36,7 @@ from companion.session import LinkError, Session
 from companion.state import ITH, IX, IY, IZ
 
 PROGRESS_PERIOD_S = 1.0
+MAX_POLL_US = 1_000_000
 WALL_CLOCK_FIELDS = ("wall_time_s", "resends", "step_latency_median_us", "step_latency_p99_us")
 
 
@@ -85,6 +86,14 @@ def build_parser() -> Parser:
         help="MAVLink 2 signing on the plant link and the ground-station port: a 32-byte key "
         "file, or a passphrase file (SHA-256, as MAVProxy's 'signing setup')",
     )
+    p.add_argument(
+        "--poll-us",
+        type=int,
+        default=0,
+        metavar="US",
+        help="lockstep: poll for the plant's state up to US microseconds before sleeping, "
+        "for a companion with a CPU of its own (qball-ftc run: a flight alone; default 0)",
+    )
     return p
 
 
@@ -92,6 +101,10 @@ def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(join_negative_values(sys.argv[1:] if argv is None else argv))
     try:
         sc = _scenario(args)
+        if not 0 <= args.poll_us <= MAX_POLL_US:
+            raise ConfigError(f"--poll-us {args.poll_us}: expected 0..{MAX_POLL_US}")
+        if args.poll_us and args.realtime:
+            raise ConfigError("--poll-us is for lockstep (real time keeps the wall clock)")
         if parse_url(args.plant)[0] != "udpout":
             raise ConfigError(
                 f"--plant {args.plant!r}: the companion connects: use udpout:HOST:PORT"
@@ -103,7 +116,7 @@ def main(argv: list[str] | None = None) -> int:
             import_brentq()
         if args.wait_for_plant and not sys.stdin.readline():
             raise ConfigError("--wait-for-plant: stdin closed before the plant was ready")
-        plant = open_link(args.plant)
+        plant = open_link(args.plant, args.poll_us / 1e6)
         gcs_link = open_link(args.gcs) if args.gcs else None
         recorder = _recorder(args, sc) if args.record else None
     except ConfigError as exc:

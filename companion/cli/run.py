@@ -60,7 +60,8 @@ def add_parsers(sub: Any) -> None:
         action="store_true",
         help="leave the processes to the scheduler and fly the modes in turn (lockstep "
         "otherwise flies several modes one per CPU, each plant and companion pinned to its "
-        "CPU, and one mode alone with its plant and companion on two CPUs)",
+        "CPU, and one mode alone with its plant and companion on two CPUs, each polling "
+        "for the other's frames before it sleeps)",
     )
     run.set_defaults(run=_run)
     demo = sub.add_parser(
@@ -115,7 +116,8 @@ def fly_all(
     one flight per CPU at a time, its plant and companion pinned to that CPU, the jobs'
     flights in one queue (lockstep flights are independent: the same frames whether they
     fly side by side or in turn); a single flight's plant and companion on two CPUs
-    (``lone_cpus``); without ``cpus`` (real time, ``--no-pin``) unpinned."""
+    (``lone_cpus``, each polling for the other's frames); without ``cpus`` (real time,
+    ``--no-pin``) unpinned."""
     durations = {job.scenario: scenario_mod.load(job.scenario).duration_s for job in jobs}
     created = {job.out: not job.out.exists() for job in jobs}
     for job in jobs:

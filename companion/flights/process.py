@@ -28,6 +28,10 @@ STARTUP_S = 30.0
 ERROR_LINES = 3  # the companion's last lines that explain a failed flight
 PROGRESS_PREFIX = "qball-companion: t="  # its progress lines explain nothing
 INTERRUPTED = (130, -signal.SIGINT)  # the exit of a companion stopped by Ctrl-C
+# A lockstep flight alone, its plant and companion on a CPU each, polls for the other's
+# frame this long before sleeping (--poll-us): waking a process on the other vCPU of this
+# kind of VM costs about as much as a step (docs/BENCHMARKS.md, thirteenth session).
+LONE_POLL_US = 2000
 
 
 def loop_cpus() -> tuple[int, ...]:
@@ -76,14 +80,13 @@ def fly_mode(
     """Fly ``mode``: the plant and the companion against it, recording ``out/<mode>.mcap``.
 
     ``cpus`` pins the plant and the companion, in that order (the same CPU for both, or
-    :func:`lone_cpus`); None leaves them free. Returns the companion's result record with
+    :func:`lone_cpus`: then both poll for the other's frames, :data:`LONE_POLL_US`); None
+    leaves them free. Returns the companion's result record with
     ``ok`` true, or ``{"ok": False, "error": ...}`` naming why. Each line the companion
     prints goes to ``on_line``.
     """
     env = dict(os.environ, OPENBLAS_NUM_THREADS="1", PYTHONUNBUFFERED="1")
-    common = ["--realtime"] if realtime else []  # options both processes take
-    if signing_key:
-        common += ["--signing-key", signing_key]
+    common = common_args(realtime, signing_key, cpus)
     result_file = out / f"{mode}.result.json"
     result_file.unlink(missing_ok=True)
     # The plant's socket is bound here and handed down, so its port is known at once and
@@ -144,6 +147,18 @@ def fly_mode(
     record: dict[str, Any] = json.loads(result_file.read_text())
     record["ok"] = True
     return record
+
+
+def common_args(realtime: bool, signing_key: str | None, cpus: tuple[int, int] | None) -> list[str]:
+    """The options both processes of a flight take: the clock, the signing key, and, for
+    a lockstep flight with a CPU for each (``cpus`` apart), polling for the other's
+    frames before sleeping."""
+    common = ["--realtime"] if realtime else []
+    if cpus is not None and cpus[0] != cpus[1] and not realtime:
+        common += ["--poll-us", str(LONE_POLL_US)]
+    if signing_key:
+        common += ["--signing-key", signing_key]
+    return common
 
 
 def _go(companion: subprocess.Popen[str]) -> None:

@@ -10,8 +10,10 @@ from __future__ import annotations
 import collections
 import contextlib
 import ipaddress
+import os
 import select
 import socket
+import time
 from typing import Protocol
 
 from companion.errors import ConfigError
@@ -65,21 +67,37 @@ def parse_url(url: str) -> tuple[str, str, int]:
     return ("udpin" if scheme == "udp" else scheme), host, port
 
 
-def open_link(url: str) -> UdpClientLink | UdpServerLink:
+def open_link(url: str, poll_s: float = 0.0) -> UdpClientLink | UdpServerLink:
+    """The link of ``url``; ``poll_s``: how long a wait for traffic polls before it sleeps."""
     scheme, host, port = parse_url(url)
-    return UdpClientLink(host, port) if scheme == "udpout" else UdpServerLink(host, port)
+    link = UdpClientLink(host, port) if scheme == "udpout" else UdpServerLink(host, port)
+    link.poll_s = poll_s
+    return link
 
 
 class _Udp:
     def __init__(self) -> None:
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         self.sock.setblocking(False)
+        # A wait for traffic first polls the socket this long, yielding the CPU to anything
+        # else runnable, and only then sleeps: a process with a CPU of its own is then not
+        # woken for each datagram (on this kind of VM the wake-up costs as much as a
+        # lockstep step's work; docs/BENCHMARKS.md, issue 13's thirteenth session).
+        self.poll_s = 0.0
 
     def _drain(self, timeout_s: float) -> list[tuple[bytes, tuple[str, int]]]:
+        """Wait up to ``timeout_s`` for traffic, then every datagram queued."""
+        if self.poll_s > 0.0:
+            deadline = time.monotonic() + min(self.poll_s, timeout_s)
+            while not (out := self._queued()) and time.monotonic() < deadline:
+                os.sched_yield()
+            if out:
+                return out
         ready, _, _ = select.select([self.sock], [], [], max(timeout_s, 0.0))
+        return self._queued() if ready else []
+
+    def _queued(self) -> list[tuple[bytes, tuple[str, int]]]:
         out: list[tuple[bytes, tuple[str, int]]] = []
-        if not ready:
-            return out
         while True:
             try:
                 out.append(self.sock.recvfrom(MAX_DATAGRAM))

@@ -52,6 +52,13 @@ def test_lockstep_is_deterministic_per_seed(sitl_factory: Any) -> None:
     assert max(abs(ra[5] - rc[5]) for ra, rc in zip(a, c, strict=True)) < 0.01
 
 
+def test_a_plant_that_polls_for_commands_flies_the_same_frames(sitl_factory: Any) -> None:
+    """``--poll-us`` (a plant with a CPU of its own) changes when it wakes, not what it sends."""
+    pwm = (1580, 1570, 1575, 1572)
+    polling = fly(sitl_factory("--seed", "5", "--poll-us", "2000").port, 300, pwm)
+    assert polling == fly(sitl_factory("--seed", "5").port, 300, pwm)
+
+
 def test_scheduled_fault_from_scenario(sitl_factory: Any, tmp_path: Path) -> None:
     sc = tmp_path / "f.toml"
     sc.write_text('name = "f"\n[[faults]]\nmotor = 2\nloss = 0.3\nat_s = 0.5\n')
@@ -204,6 +211,8 @@ def test_bad_arguments_give_one_line(tmp_path: Path) -> None:
         ["--nope"],
         ["--seed", "-1"],
         ["--failsafe", "pray"],
+        ["--poll-us", "-5"],
+        ["--poll-us", "100", "--realtime"],
     ):
         r = subprocess.run(
             [sys.executable, "-m", "sitl", *args], capture_output=True, text=True, timeout=30

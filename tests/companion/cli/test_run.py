@@ -103,3 +103,25 @@ def test_where_the_flights_plant_and_companion_go(
     job = run.Job(find("paper-lab"), tmp_path / "out", modes)
     assert run.fly_all([job], realtime, True, None, cpus) == 1  # nothing flew
     assert sorted(placed, key=str) == sorted(expected, key=str)
+
+
+@pytest.mark.parametrize(
+    ("realtime", "cpus", "polls"),
+    [
+        (False, (0, 1), True),  # alone: a CPU each, so each polls for the other's frames
+        (False, (1, 1), False),  # side by side: the two take turns on one CPU
+        (False, None, False),  # unpinned
+        (True, None, False),  # real time keeps the wall clock
+    ],
+)
+def test_only_a_flight_with_a_cpu_for_each_process_polls(
+    realtime: bool, cpus: tuple[int, int] | None, polls: bool
+) -> None:
+    from companion.flights.process import LONE_POLL_US, common_args
+
+    args = common_args(realtime, "key.bin", cpus)
+    assert ("--poll-us" in args) is polls
+    if polls:
+        assert args[args.index("--poll-us") + 1] == str(LONE_POLL_US)
+    assert args[-2:] == ["--signing-key", "key.bin"]
+    assert ("--realtime" in args) is realtime

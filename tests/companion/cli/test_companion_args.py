@@ -1,0 +1,24 @@
+"""``qball-companion``'s own arguments: a bad one is one line and exit code 2, before any
+link or log is opened."""
+
+from __future__ import annotations
+
+import pytest
+
+from companion.cli.companion import main
+
+
+@pytest.mark.parametrize(
+    ("args", "why"),
+    [
+        (["--poll-us", "-1"], "--poll-us -1: expected 0..1000000"),
+        (["--poll-us", "2000000"], "--poll-us 2000000: expected 0..1000000"),
+        (["--poll-us", "100", "--realtime"], "--poll-us is for lockstep"),
+    ],
+)
+def test_a_bad_poll_is_one_line(
+    args: list[str], why: str, capsys: pytest.CaptureFixture[str]
+) -> None:
+    assert main([*args, "--plant", "udpout:127.0.0.1:9"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("qball-companion: error: " + why), err
