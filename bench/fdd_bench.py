@@ -45,24 +45,27 @@ def recorded_flight(seed: int, faults: tuple[ScheduledFault, ...], duration_s: f
     return xs, us, ws
 
 
-def cost_samples() -> tuple[dict[bool, list[float]], float]:
+def cost_samples(rounds: int = 3) -> tuple[dict[bool, list[float]], float]:
     """Per-step times of the vectorised (True) and the plain filterpy (False) estimator on
-    one recorded flight, and the largest difference of their estimates."""
+    one recorded flight, flown ``rounds`` times by a fresh pair, the two stepped in turn
+    on each sample (side by side: a busy moment slows both), and the largest difference
+    of their estimates."""
     xs, us, _ = recorded_flight(1, (ScheduledFault(2, 0.3, 6.0),), 12.0)
     p = ModelParams()
-    times = {}
-    estimates = {}
-    for vectorized in (True, False):
-        est = FaultEstimator(p, UkfConfig(), vectorized=vectorized)
-        t_us, w = [], []
+    times: dict[bool, list[float]] = {True: [], False: []}
+    diff = 0.0
+    for _ in range(rounds):
+        pair = {v: FaultEstimator(p, UkfConfig(), vectorized=v) for v in (True, False)}
         for x, u in zip(xs, us, strict=True):
-            t0 = time.perf_counter_ns()
-            e = est.step(x)
-            est.commanded(u)
-            t_us.append((time.perf_counter_ns() - t0) / 1000.0)
-            w.append(e.w_hat)
-        times[vectorized], estimates[vectorized] = t_us, np.array(w)
-    return times, float(np.max(np.abs(estimates[True] - estimates[False])))
+            w = {}
+            for vectorized, est in pair.items():
+                t0 = time.perf_counter_ns()
+                e = est.step(x)
+                est.commanded(u)
+                times[vectorized].append((time.perf_counter_ns() - t0) / 1000.0)
+                w[vectorized] = e.w_hat
+            diff = max(diff, float(np.max(np.abs(w[True] - w[False]))))
+    return times, diff
 
 
 def cost() -> None:
