@@ -34,7 +34,7 @@ from companion.mission import Mission
 from companion.model import ModelParams
 from companion.planning.certificate import Certificate
 from companion.planning.quadrotor import Limits, feedforward_wrench, mixer, reference_state
-from companion.pwm import pwm_norm_to_us, quantize
+from companion.pwm import pwm_norm_to_us, us_to_norm
 from companion.recovery import Recovery
 from companion.replan_config import AllocationKind
 from companion.requests import GoTo, Land, Request, SetParam, StartRoute, Terminate, UploadRoute
@@ -242,7 +242,7 @@ class CompanionCore:
             pwm_cmd = np.zeros(4)  # lost control (never spin up a vehicle on its back), or asked
         pwm, clipped = saturate(pwm_cmd, p.pwm_max_norm)
         pwm_us = pwm_norm_to_us(pwm, p.pwm_max_norm)
-        pwm = quantize(pwm_us, p.pwm_max_norm)
+        pwm = us_to_norm(pwm_us, p.pwm_max_norm)  # on the 1 us grid, as the plant applies it
         self._last_pwm = pwm
         hold = bool(clipped.any()) or self.motors_stopped  # anti-windup, or stopped
         dt_int = min(max(dt, 0.0), MAX_INTEGRATION_STEP_S)

@@ -16,8 +16,8 @@ def pwm_norm_to_us(pwm_norm: np.ndarray, pwm_max: float) -> list[int]:
     ]
 
 
-def quantize(pwm_us: list[int], pwm_max: float) -> np.ndarray:
-    """The normalised PWM the plant will actually apply of ``pwm_us`` (:func:`pwm_norm_to_us`
-    of a command): plain floats, the same operations in the same order as numpy's element
-    by element. Mapped back to microseconds it gives ``pwm_us`` again (a test holds it)."""
+def us_to_norm(pwm_us: list[int], pwm_max: float) -> np.ndarray:
+    """The normalised PWM of ``pwm_us`` as the plant applies it (plain floats, the same
+    operations in the same order as numpy's element by element). Of microseconds that
+    :func:`pwm_norm_to_us` made, it maps back to them (a test holds it)."""
     return np.array([pwm_max * (us - PWM_MIN_US) / PWM_SPAN_US for us in pwm_us])

@@ -22,7 +22,7 @@ import companion.frames as cf
 import sitl.frames as sf
 from companion import scenario as cscenario
 from companion.link import codec as ccodec
-from companion.pwm import pwm_norm_to_us, quantize
+from companion.pwm import pwm_norm_to_us, us_to_norm
 from sitl import mav as smav
 from sitl import scenario as sscenario
 from sitl import wire as swire
@@ -39,13 +39,13 @@ def test_every_microsecond_means_the_same_on_both_sides(pwm_max: float) -> None:
         plant_norm, clamped = swire.pwm_us_to_norm(us, pwm_max)
         assert not clamped
         assert pwm_norm_to_us(np.array([plant_norm]), pwm_max) == [us]
-        assert quantize([us], pwm_max)[0] == plant_norm
+        assert us_to_norm([us], pwm_max)[0] == plant_norm
 
 
 @given(st.floats(0.005, 1.0), st.lists(st.integers(1000, 2000), min_size=4, max_size=4))
 def test_the_quantized_command_maps_back_to_its_microseconds(pwm_max: float, us: list[int]) -> None:
     """The core sends the microseconds it quantized: they are what the PWM it keeps maps to."""
-    assert pwm_norm_to_us(quantize(us, pwm_max), pwm_max) == us
+    assert pwm_norm_to_us(us_to_norm(us, pwm_max), pwm_max) == us
 
 
 @given(finite, finite, finite)
