@@ -22,7 +22,7 @@ from sitl.plant import Plant
 from sitl.scenario import Failsafe
 from sitl.server import Stop, run
 
-MAX_POLL_US = 1_000_000
+MAX_POLL_US = 50_000  # a poll longer than the plant's housekeeping period buys nothing
 
 
 class _Parser(argparse.ArgumentParser):

@@ -82,15 +82,19 @@ class UdpServer:
         signal), then drain every queued datagram. With ``poll_s``, first poll the socket
         for up to that long, yielding the CPU to anything else that is runnable, and only
         then sleep: a process with a CPU of its own is then not woken for each datagram
-        (on this kind of VM the wake-up costs as much as a lockstep step's work)."""
-        if poll_s > 0.0:
-            deadline = time.monotonic() + poll_s
-            while not (out := self._drain()) and time.monotonic() < deadline:
-                os.sched_yield()
-            if out:
-                return out
+        (on this kind of VM the wake-up costs as much as a lockstep step's work). The poll
+        is part of the wait: it ends at ``timeout_s`` too, and on ``wake``."""
         watched = [self.sock] if wake is None else [self.sock, wake]
-        ready, _, _ = select.select(watched, [], [], max(timeout_s, 0.0))
+        end = time.monotonic() + max(timeout_s, 0.0)
+        ready: list[socket.socket] = []
+        if poll_s > 0.0:
+            poll_end = min(time.monotonic() + poll_s, end)
+            while not (ready := select.select(watched, [], [], 0.0)[0]):
+                if time.monotonic() >= poll_end:
+                    break
+                os.sched_yield()
+        if not ready:
+            ready, _, _ = select.select(watched, [], [], max(end - time.monotonic(), 0.0))
         if wake is not None and wake in ready:  # read it empty: the next wait waits again
             with contextlib.suppress(BlockingIOError, InterruptedError):
                 while wake.recv(64):

@@ -62,9 +62,14 @@ def run(endpoint: PlantEndpoint, link: UdpServer, stop: Stop, poll_s: float = 0.
 
 
 def _run_lockstep(endpoint: PlantEndpoint, link: UdpServer, stop: Stop, poll_s: float) -> None:
+    """Answer commands; poll for the next one (``poll_s``) only while they come: an idle
+    plant sleeps."""
     next_house = 0.0
+    polling = False
     while not stop.requested:
-        for data, addr in link.recv(HOUSEKEEPING_PERIOD_S, stop.wake, poll_s):
+        got = link.recv(HOUSEKEEPING_PERIOD_S, stop.wake, poll_s if polling else 0.0)
+        polling = bool(got)
+        for data, addr in got:
             _send_all(link, endpoint.on_datagram(data, addr, time.monotonic()))
         now = time.monotonic()
         if now >= next_house:

@@ -36,7 +36,7 @@ from companion.session import LinkError, Session
 from companion.state import ITH, IX, IY, IZ
 
 PROGRESS_PERIOD_S = 1.0
-MAX_POLL_US = 1_000_000
+MAX_POLL_US = 50_000  # a poll longer than the plant's housekeeping period buys nothing
 WALL_CLOCK_FIELDS = ("wall_time_s", "resends", "step_latency_median_us", "step_latency_p99_us")
 
 

@@ -86,14 +86,16 @@ class _Udp:
         self.poll_s = 0.0
 
     def _drain(self, timeout_s: float) -> list[tuple[bytes, tuple[str, int]]]:
-        """Wait up to ``timeout_s`` for traffic, then every datagram queued."""
+        """Wait up to ``timeout_s`` for traffic (polling first, within it), then every
+        datagram queued."""
+        end = time.monotonic() + max(timeout_s, 0.0)
         if self.poll_s > 0.0:
-            deadline = time.monotonic() + min(self.poll_s, timeout_s)
-            while not (out := self._queued()) and time.monotonic() < deadline:
+            poll_end = min(time.monotonic() + self.poll_s, end)
+            while not (out := self._queued()) and time.monotonic() < poll_end:
                 os.sched_yield()
             if out:
                 return out
-        ready, _, _ = select.select([self.sock], [], [], max(timeout_s, 0.0))
+        ready, _, _ = select.select([self.sock], [], [], max(end - time.monotonic(), 0.0))
         return self._queued() if ready else []
 
     def _queued(self) -> list[tuple[bytes, tuple[str, int]]]:

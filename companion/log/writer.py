@@ -232,11 +232,12 @@ def _batches(pipe: Any) -> Iterator[list[tuple[str, int, int, Any]]]:
 
 
 def _waiting_bytes(fd: int) -> int:
-    """Bytes the loop has written to the pipe that the writer has not read yet."""
+    """Bytes the loop has written to the pipe that the writer has not read yet (unknown:
+    more than :data:`YIELD_BACKLOG_BYTES`, so a writer that cannot tell never yields)."""
     try:
-        return struct.unpack("i", fcntl.ioctl(fd, termios.FIONREAD, b"\0\0\0\0"))[0]
+        return int(struct.unpack("i", fcntl.ioctl(fd, termios.FIONREAD, b"\0\0\0\0"))[0])
     except OSError:
-        return 0
+        return YIELD_BACKLOG_BYTES + 1
 
 
 def _add_tail(w: Any, tail: dict[str, Any]) -> None:

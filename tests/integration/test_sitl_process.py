@@ -212,6 +212,7 @@ def test_bad_arguments_give_one_line(tmp_path: Path) -> None:
         ["--seed", "-1"],
         ["--failsafe", "pray"],
         ["--poll-us", "-5"],
+        ["--poll-us", "60000"],
         ["--poll-us", "100", "--realtime"],
     ):
         r = subprocess.run(

@@ -70,3 +70,35 @@ def test_traffic_is_still_received_beside_the_wake(stop: Stop) -> None:
         link.close()
     assert [data for data, _ in got] == [b"frame"]
     assert not stop.requested
+
+
+def test_a_lockstep_plant_polls_only_while_commands_come() -> None:
+    """``--poll-us``: the wait after a command polls; after a wait that brought nothing
+    (no companion, or one thinking for long) the plant sleeps until traffic comes again."""
+    from typing import Any
+
+    import numpy as np
+
+    from sitl.endpoint import PlantEndpoint, TimeMode
+    from sitl.plant import Plant
+    from sitl.scenario import PlantScenario
+    from sitl.server import run
+
+    sc = PlantScenario()
+    endpoint = PlantEndpoint(Plant(sc, np.random.default_rng(1)), TimeMode.LOCKSTEP, sc.options)
+    arrivals = [[(b"junk", ("127.0.0.1", 1))], [], [], [(b"junk", ("127.0.0.1", 1))], [], []]
+    stop = Stop()
+    polls: list[float] = []
+
+    class Link:
+        def recv(self, timeout_s: float, wake: Any, poll_s: float) -> list[Any]:
+            polls.append(poll_s)
+            got = arrivals.pop(0)
+            stop.requested = not arrivals
+            return got
+
+        def send(self, data: bytes, addr: Any) -> None:
+            pass
+
+    run(endpoint, Link(), stop, poll_s=0.002)  # type: ignore[arg-type]
+    assert polls == [0.0, 0.002, 0.0, 0.0, 0.002, 0.0]

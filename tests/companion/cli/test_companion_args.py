@@ -11,8 +11,8 @@ from companion.cli.companion import main
 @pytest.mark.parametrize(
     ("args", "why"),
     [
-        (["--poll-us", "-1"], "--poll-us -1: expected 0..1000000"),
-        (["--poll-us", "2000000"], "--poll-us 2000000: expected 0..1000000"),
+        (["--poll-us", "-1"], "--poll-us -1: expected 0..50000"),
+        (["--poll-us", "60000"], "--poll-us 60000: expected 0..50000"),
         (["--poll-us", "100", "--realtime"], "--poll-us is for lockstep"),
     ],
 )
