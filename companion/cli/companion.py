@@ -30,7 +30,6 @@ from companion.link.ground_station import GroundStation
 from companion.link.udp import UdpServerLink, is_loopback, open_link, parse_url
 from companion.log.record import RecordingLink
 from companion.log.writer import Recorder
-from companion.planning.search import import_brentq
 from companion.searches import SearchesAfterSend
 from companion.session import LinkError, Session
 from companion.state import ITH, IX, IY, IZ
@@ -112,8 +111,6 @@ def main(argv: list[str] | None = None) -> int:
         key = load_signing_key(args.signing_key) if args.signing_key else None
         searches = SearchesAfterSend() if args.realtime else None
         core = CompanionCore(sc, cached_design(sc.model, sc.lqr), searches)
-        if args.realtime:
-            import_brentq()
         if args.wait_for_plant and not sys.stdin.readline():
             raise ConfigError("--wait-for-plant: stdin closed before the plant was ready")
         plant = open_link(args.plant, args.poll_us / 1e6)

@@ -56,7 +56,7 @@ def add_parser(sub: Any) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from companion.planning.planner import plan_rest_to_rest  # scipy.optimize: only to plan
+    from companion.planning.planner import plan_rest_to_rest
     from companion.planning.quadrotor import Limits
 
     gamma = [1.0, 1.0, 1.0, 1.0]

@@ -8,6 +8,7 @@ from typing import Protocol
 import numpy as np
 
 from companion.errors import InfeasibleError
+from companion.planning.brent import brent_root
 
 GROWTH = 1.1  # a good guess (a closed form) is within a few steps of the answer
 T_MIN_S = 1e-3
@@ -21,14 +22,6 @@ class Violation(Protocol):
     extrema of a duration that plainly breaks a bound; a feasible t's value is exact."""
 
     def __call__(self, t: float, sign_only: bool = False) -> float: ...
-
-
-def import_brentq() -> None:
-    """Import what the search may need now: a lockstep flight that never searches (most
-    do not) saves the 0.15 s, but in real time the first search after a fault or a
-    ground station's goal must not stall the control loop (or, on the search thread,
-    hold the GIL for it)."""
-    import scipy.optimize  # noqa: F401
 
 
 def smallest_feasible(
@@ -54,15 +47,13 @@ def smallest_feasible(
     hi, g_hi = _first_feasible(violation, max(guess_s, T_MIN_S), t_max_s)
     if slope is not None:
         return _newton_edge(violation, slope, hi, g_hi, xtol_s)
-    from scipy.optimize import brentq  # here: 0.15 s to import (see import_brentq)
-
     lo, step = hi, GROWTH
     while violation(lo := lo / step, sign_only=True) <= 0.0:
         hi = lo
         step *= step
         if lo < T_MIN_S:
             return hi
-    root = float(brentq(violation, lo, hi, xtol=xtol_s, rtol=4 * np.finfo(float).eps))
+    root = brent_root(violation, lo, hi, xtol_s, 4 * np.finfo(float).eps)
     return min(root + xtol_s, hi)  # the edge is within xtol_s of root: step to its feasible side
 
 
