@@ -20,6 +20,7 @@ from scipy.linalg import get_lapack_funcs
 
 from companion.fdd.config import UkfConfig
 from companion.fdd.model import N_OBS, MotorLag, observation, predict_outputs
+from companion.linalg import inverse
 from companion.model import ModelParams
 
 if TYPE_CHECKING:
@@ -146,29 +147,6 @@ class RandomWalkUKF:
         sigmas[1 : n + 1] = np.subtract(self.x, -U)
         sigmas[n + 1 :] = np.subtract(self.x, U)
         return sigmas
-
-
-_INV: Callable[..., np.ndarray] | None
-try:  # numpy.linalg.inv's own gufunc, without the wrapper's type checks and errstate
-    from numpy.linalg import _umath_linalg
-
-    _INV = _umath_linalg.inv
-except (ImportError, AttributeError):  # pragma: no cover - another numpy layout
-    _INV = None
-
-
-def inverse(S: np.ndarray) -> np.ndarray:
-    """``np.linalg.inv`` of a float64 square matrix: the same LAPACK call, so the same
-    result bit for bit, at 2.4 us instead of 5.9. A singular ``S`` raises ``LinAlgError``
-    as ``np.linalg.inv`` does (after numpy's "invalid value" warning: the wrapper's errstate
-    that turns it into the error costs as much again, for a case the UKF's S, at least R,
-    never is)."""
-    if _INV is None:  # pragma: no cover
-        return np.linalg.inv(S)
-    out: np.ndarray = _INV(S, signature="d->d")
-    if not np.isfinite(out).all():
-        raise np.linalg.LinAlgError("Singular matrix")
-    return out
 
 
 def _random_walk(sigmas: np.ndarray, dt: float) -> np.ndarray:

@@ -17,6 +17,8 @@ from typing import NamedTuple
 import numpy as np
 from numpy.polynomial import polynomial as P
 
+from companion.linalg import eigenvalues
+
 ROOT_IMAG_TOL = 1e-9
 ZERO_COEFF_REL = 1e-13
 
@@ -48,18 +50,28 @@ def extrema(coeffs: np.ndarray) -> Extrema:
         # Multiply each derivative by tau^(m - eff): same roots plus roots at 0, an end point
         # anyway; every row then has degree m and they share one batched eigenvalue call.
         shift = m - eff[active]
-        q = np.zeros((active.size, m + 1))
-        for s in np.unique(shift).tolist():  # usually one or two distinct shifts
-            sel = shift == s
-            q[sel, s:] = der[active[sel], : m + 1 - s]
-        comp = np.zeros((active.size, m, m))
-        comp[:, np.arange(1, m), np.arange(m - 1)] = 1.0
+        q: np.ndarray = der  # the usual case: every row of full degree
+        if active.size != k or shift.any():
+            q = np.zeros((active.size, m + 1))
+            for s in sorted(set(shift.tolist())):  # usually one or two distinct shifts
+                sel = shift == s
+                q[sel, s:] = der[active[sel], : m + 1 - s]
+        comp = np.repeat(_shift_matrix(m)[None], active.size, axis=0)
         comp[:, :, -1] = -q[:, :m] / q[:, m : m + 1]
-        roots = np.linalg.eigvals(comp)
+        roots = eigenvalues(comp)
         re = roots.real
         ok = (np.abs(roots.imag) <= ROOT_IMAG_TOL) & (re > 0.0) & (re < 1.0)
         tau[active, 2:] = np.where(ok, re, 0.0)
     return _pick(c, tau)
+
+
+@cache
+def _shift_matrix(m: int) -> np.ndarray:
+    """The companion matrix's ones below its diagonal (its last column is the polynomial's)."""
+    a = np.zeros((m, m))
+    a[np.arange(1, m), np.arange(m - 1)] = 1.0
+    a.flags.writeable = False
+    return a
 
 
 def _pick(c: np.ndarray, tau: np.ndarray) -> Extrema:

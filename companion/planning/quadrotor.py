@@ -333,9 +333,9 @@ def signal_rows(
     if limits.yaw_free:  # rows 6-11: the yaw pairs' sums and differences
         rows = np.vstack([rows, pair_rows(sig.pwm)])
     tau0 = row_graces(limits, duration_s, rows.shape[0])
-    for t0 in np.unique(tau0[tau0 > 0.0]):
+    for t0 in sorted(set(tau0[tau0 > 0.0].tolist())):
         late = tau0 == t0
-        rows[late] = rows[late] @ affine_map(rows.shape[1], float(t0))
+        rows[late] = rows[late] @ affine_map(rows.shape[1], t0)
     return rows
 
 
