@@ -14,15 +14,19 @@ import numpy as np
 
 from companion.state import IPS, IVX, IVY, IX, IY
 
+_HORIZONTAL = np.array((IX, IY))
+_HORIZONTAL_RATE = np.array((IVX, IVY))
+
 
 def to_heading_frame(x: np.ndarray, derivs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """``x`` (12) and the reference's flat derivatives ``derivs`` (5, 3) with their x and y
     parts turned by the measured yaw's ``-psi`` (angles and z untouched)."""
-    c, s = np.cos(x[IPS]), np.sin(x[IPS])
-    turn = np.array([[c, s], [-s, c]])  # R(psi) transposed
+    psi = x[IPS]
+    c, s = np.cos(psi), np.sin(psi)
+    turn = np.array(((c, s), (-s, c)))  # R(psi) transposed
     xh = x.copy()
-    xh[[IX, IY]] = turn @ x[[IX, IY]]
-    xh[[IVX, IVY]] = turn @ x[[IVX, IVY]]
+    xh[_HORIZONTAL] = turn @ x[_HORIZONTAL]
+    xh[_HORIZONTAL_RATE] = turn @ x[_HORIZONTAL_RATE]
     dh = derivs.copy()
     dh[:, :2] = derivs[:, :2] @ turn.T
     return xh, dh

@@ -11,8 +11,8 @@ PWM_SPAN_US = 1000
 def pwm_norm_to_us(pwm_norm: np.ndarray, pwm_max: float) -> list[int]:
     """``us = 1000 + 1000 u / u_max``, clamped to [1000, 2000] and rounded."""
     return [
-        round(PWM_MIN_US + PWM_SPAN_US * min(max(float(u), 0.0), pwm_max) / pwm_max)
-        for u in pwm_norm
+        round(PWM_MIN_US + PWM_SPAN_US * min(max(u, 0.0), pwm_max) / pwm_max)
+        for u in np.asarray(pwm_norm, float).tolist()
     ]
 
 
