@@ -7,6 +7,7 @@ from __future__ import annotations
 
 from math import cos, degrees, radians
 
+from sitl import fastpack
 from sitl.dynamics import PlantState
 from sitl.frames import paper_to_mav_euler, quaternion_ned_frd, xyz_to_ned
 from sitl.mav import Codec, mavlink
@@ -30,8 +31,8 @@ def state_frames(codec: Codec, t_us: int, meas: Measurement) -> list[bytes]:
     n, e, d = xyz_to_ned(*meas.pos_xyz_m)
     vn, ve, vd = xyz_to_ned(*meas.vel_xyz_mps)
     return [
-        codec.attitude_encode(t_ms, roll, pitch, yaw, p_rate, q_rate, r_rate).pack(codec),
-        codec.local_position_ned_encode(t_ms, n, e, d, vn, ve, vd).pack(codec),
+        fastpack.ATTITUDE.frame(codec, t_ms, roll, pitch, yaw, p_rate, q_rate, r_rate),
+        fastpack.LOCAL_POSITION_NED.frame(codec, t_ms, n, e, d, vn, ve, vd),
     ]
 
 
@@ -43,7 +44,8 @@ def truth_state_frame(codec: Codec, t_us: int, s: PlantState) -> bytes:
     vn, ve, vd = xyz_to_ned(s.vx_mps, s.vy_mps, s.vz_mps)
     lat = HOME_LAT_DEG + n / EARTH_RADIUS_M * DEG_PER_RAD
     lon = HOME_LON_DEG + e / (EARTH_RADIUS_M * cos(radians(HOME_LAT_DEG))) * DEG_PER_RAD
-    return codec.hil_state_quaternion_encode(
+    return fastpack.HIL_STATE_QUATERNION.frame(
+        codec,
         t_us,
         quaternion_ned_frd(roll, pitch, yaw),
         p_rate,
@@ -60,7 +62,7 @@ def truth_state_frame(codec: Codec, t_us: int, s: PlantState) -> bytes:
         0,
         0,
         0,
-    ).pack(codec)
+    )
 
 
 def truth_loss_frames(codec: Codec, t_us: int, loss: tuple[float, ...]) -> list[bytes]:
