@@ -59,14 +59,14 @@ class Metrics:
         self.peak_yaw_rad = max(self.peak_yaw_rad, abs(float(x[IPS])))
         pos = x[POSITION]
         if out.t_s >= self.start_at_s:
-            err = float(np.linalg.norm(pos - out.reference[0]))
+            err = _norm(pos - out.reference[0])
             self.sq_err_sum += err * err
             self.sq_err_n += 1
             self.peak_pitch_rad = max(self.peak_pitch_rad, abs(float(x[ITH])))
             self.max_height_err_m = max(
                 self.max_height_err_m, abs(float(pos[2] - out.reference[0, 2]))
             )
-        to_goal = float(np.linalg.norm(pos - goal_xyz))
+        to_goal = _norm(pos - goal_xyz)
         if to_goal > GOAL_TOLERANCE_M:
             self.last_far_t_s = out.t_s
         self.final_errors.append((out.t_s, to_goal))
@@ -115,3 +115,9 @@ class Metrics:
             "thrust_given_up_s": round(self.thrust_given_up_s, 6),
             "peak_yaw_deg": math.degrees(self.peak_yaw_rad),
         }
+
+
+def _norm(v: np.ndarray) -> float:
+    """``np.linalg.norm`` of a float vector: its ``sqrt(v.dot(v))`` without the wrapper's
+    checks (the same dot product; a square root is correctly rounded either way)."""
+    return math.sqrt(float(v.dot(v)))
