@@ -11,7 +11,7 @@ def test_the_inverse_is_numpys_bit_for_bit() -> None:
     for _ in range(500):
         a = rng.standard_normal((6, 6)) * rng.uniform(1e-4, 1e2)
         s = a @ a.T + np.diag(rng.uniform(1e-8, 1.0, 6))
-        np.testing.assert_array_equal(inverse(s), np.linalg.inv(s))
+        assert inverse(s).tobytes() == np.linalg.inv(s).tobytes()
 
 
 def test_a_singular_matrix_raises_as_numpys_does() -> None:
@@ -37,9 +37,8 @@ def test_the_eigenvalues_are_numpys_bit_for_bit(m: int) -> None:
             a[:, :, -1] = 0.0  # roots at zero, repeated
         want = np.linalg.eigvals(a).astype(complex)
         got = eigenvalues(a)
-        assert got.dtype == want.dtype
-        np.testing.assert_array_equal(got.real, want.real)
-        np.testing.assert_array_equal(got.imag, want.imag)
+        assert got.dtype == want.dtype and got.shape == want.shape
+        assert got.tobytes() == want.tobytes()  # bit for bit: -0.0 is not 0.0
 
 
 def test_non_finite_input_raises_as_numpys_does() -> None:

@@ -42,10 +42,12 @@ def test_frames_are_pymavlinks_byte_for_byte(fast: fastpack.FastFrame) -> None:
         codec = new_codec(int(rng.integers(0, 256)), int(rng.integers(0, 256)))
         codec.seq = int(rng.integers(0, 256))
         fields = _fields(rng, fast.msgtype)
-        if k % 50 == 0:
-            fields = [[0.0] * len(f) if isinstance(f, list) else 0 * f for f in fields]
+        if k % 50 == 0:  # every field zero: the payload trims to one byte
+            fields = [[0.0] * len(f) if isinstance(f, list) else type(f)(0) for f in fields]
         want = bytes(fast.msgtype(*fields).pack(codec))
         assert fast.frame(codec, *fields) == want, fields
+        if k % 50 == 0:
+            assert len(want) == 10 + 1 + 2  # header, one payload byte, CRC
 
 
 def test_a_signing_codec_gets_pymavlinks_signed_frames() -> None:
