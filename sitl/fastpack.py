@@ -1,9 +1,10 @@
 """A fast encoder for the frames the plant sends every period, held to pymavlink's own.
 
 ``codec.attitude_encode(...).pack(codec)`` builds a message object, then a header object,
-then the frame: ~4.5 us a frame, three frames a period. :class:`FastFrame` packs the same
-bytes directly (the message's own payload ``struct``, MAVLink 2's trimming of trailing
-zero bytes, the header, the CRC with the message's extra byte), ~1.5 us. A codec that
+then the frame: 3.3 us for ATTITUDE, 4.1 for HIL_STATE_QUATERNION, three frames a period.
+:class:`FastFrame` packs the same bytes directly (the message's own payload ``struct``,
+MAVLink 2's trimming of trailing zero bytes, the header, the CRC with the message's extra
+byte): 0.7 and 1.9 us. A codec that
 signs its frames gets pymavlink's path. tests/sitl/test_fastpack.py holds the bytes to
 pymavlink's over random values.
 """
