@@ -2,7 +2,7 @@
 
 The control loop only appends compact records to a batch and, every few periods, writes
 the pickled batch to a non-blocking pipe; a *separate process* (no GIL shared with the
-loop; it yields its CPU after every record while it keeps up) turns the records into
+loop; it yields its CPU after every message while it keeps up) turns the records into
 JSON views, adds them to the ``mcap`` writer (64 KiB zstd chunks: a third smaller than
 LZ4 at the same speed) and flushes a chunk at least every quarter second, so a
 ``kill -9`` of both loses at most that. A batch the pipe cannot
@@ -34,10 +34,11 @@ FLUSH_PERIOD_NS = 250_000_000  # of log time: a kill -9 loses at most this and w
 PIPE_BYTES = 1 << 20  # Linux lets an unprivileged process ask for up to 1 MiB
 BACKLOG_LIMIT = 4 << 20  # unsent bytes kept before new batches are dropped
 BATCH_PERIODS = 10  # 50 ms of control periods per write
-# While no more than this waits in the pipe, the writer yields the CPU after every record:
-# a lone flight's plant, woken on the writer's CPU, steps at once instead of after the
-# writer's batch (docs/BENCHMARKS.md, issue 13's thirteenth session). Further behind (on a
-# CPU a flight beside it keeps busy), it takes its fair share and catches up.
+# While no more than this waits in the pipe, the writer yields the CPU after every message
+# it adds: a lone flight's plant, polling on the writer's CPU, takes a command that came
+# after the message in hand (~15 us) instead of after the writer's batch, or a period's six
+# views (docs/BENCHMARKS.md, issue 13's thirteenth and fifteenth sessions). Further behind
+# (on a CPU a flight beside it keeps busy), it takes its fair share and catches up.
 YIELD_BACKLOG_BYTES = 64 << 10
 _LEN = struct.Struct("<I")
 
@@ -162,7 +163,7 @@ def _writer_main(
                 if key == "close":
                     tail = payload
                     continue
-                _add(w, ids, seq, key, log_ns, pub_ns, payload)
+                _add(w, ids, seq, key, log_ns, pub_ns, payload, keeping_up)
                 # Flush on log time: the wall clock in real time, simulation time in
                 # lockstep (faster than the wall, and the same chunks in every run). Log
                 # time that goes back (a restarted plant in lockstep) starts the count again.
@@ -171,8 +172,6 @@ def _writer_main(
                 elif log_ns - last_flush_ns >= FLUSH_PERIOD_NS:
                     w.flush()
                     last_flush_ns = log_ns
-                if keeping_up:
-                    os.sched_yield()  # a plant or companion woken meanwhile goes first
         if tail is not None:
             _add_tail(w, tail)
         w.finish()
@@ -210,14 +209,18 @@ def _add(
     log_ns: int,
     pub_ns: int,
     payload: Any,
+    yield_cpu: bool = False,
 ) -> None:
     """One record as its MCAP messages: a period's numbers as their decoded views, a frame
-    byte for byte, anything else as JSON."""
+    byte for byte, anything else as JSON; with ``yield_cpu``, the CPU goes to whatever else
+    is runnable after each message (a plant or companion woken meanwhile goes first)."""
     records = build_views(log_ns, pub_ns, payload) if key == "step" else [(key, payload)]
     for k, p in records:
         data = p if isinstance(p, bytes) else _compact_json(p).encode()
         seq[k] = seq.get(k, 0) + 1
         w.add_message(ids[k], log_ns, data, pub_ns, seq[k])
+        if yield_cpu:
+            os.sched_yield()
 
 
 def _batches(pipe: Any) -> Iterator[list[tuple[str, int, int, Any]]]:

@@ -9,7 +9,7 @@ from pathlib import Path
 
 import pytest
 
-from companion.log import writer
+from companion.log import channels, writer
 from companion.log.reader import messages_as_written
 from companion.log.writer import Recorder
 
@@ -70,3 +70,28 @@ def test_a_writer_far_behind_the_loop_loses_nothing(
     assert got == [b"state %d " % period + bytes(200) for period in range(periods)]
     os.close(fd)
     assert 0 < len(yields.read_bytes()) < periods
+
+
+def test_a_writer_keeping_up_yields_after_every_message_of_a_period(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """A period's numbers are six views: the CPU is offered between them (a plant woken
+    meanwhile waits for one view, not six), and not at all by a writer catching up."""
+    events: list[str] = []
+
+    class FakeWriter:
+        def add_message(
+            self, channel: int, log_ns: int, data: bytes, pub_ns: int, seq: int
+        ) -> None:
+            events.append(f"message {channel}")
+
+    monkeypatch.setattr(writer.os, "sched_yield", lambda: events.append("yield"))
+    ids = {key: n for n, key in enumerate(channels.CHANNELS)}
+    values = [0.5] * channels.SIZE
+    for yield_cpu in (True, False):
+        events.clear()
+        writer._add(FakeWriter(), ids, {}, "step", 0, 0, values, yield_cpu)
+        views = [f"message {ids[k]}" for k, _ in channels.build_views(0, 0, values)]
+        assert len(views) == 6
+        expected = [e for v in views for e in (v, "yield")] if yield_cpu else views
+        assert events == expected
