@@ -45,9 +45,10 @@ def main() -> int:
             "ftc+replan",
             cpus=None if args.no_pin else lone_cpus(),
             on_line=lambda line: stamp(line[:80]),
+            figure_series=Path(tmp) / "series",
         )
         stamp(f"both processes gone (ok {record['ok']})")
-        report(Path(tmp) / "ftc+replan.mcap", Path(tmp))
+        report(Path(tmp) / "ftc+replan.mcap", Path(tmp), Path(tmp) / "series")  # as run does
         stamp("PNG and summary written")
     return 0
 

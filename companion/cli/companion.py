@@ -71,6 +71,12 @@ def build_parser() -> Parser:
     p.add_argument("--duration-s", type=float, metavar="S", help="overrides duration_s")
     p.add_argument("--result", metavar="FILE", help="write this flight's summary record (JSON)")
     p.add_argument("--record", metavar="FILE.mcap", help="record every frame and decision to MCAP")
+    p.add_argument(
+        "--figure-series",
+        metavar="FILE",
+        help="with --record, also save the report's series to FILE once the log is complete "
+        "(qball-ftc run draws its figure from them instead of reading the log back)",
+    )
     p.add_argument("--quiet", action="store_true", help="no progress lines")
     p.add_argument(
         "--wait-for-plant",
@@ -104,6 +110,8 @@ def main(argv: list[str] | None = None) -> int:
             raise ConfigError(f"--poll-us {args.poll_us}: expected 0..{MAX_POLL_US}")
         if args.poll_us and args.realtime:
             raise ConfigError("--poll-us is for lockstep (real time keeps the wall clock)")
+        if args.figure_series and not args.record:
+            raise ConfigError("--figure-series comes with --record (the series of its log)")
         if parse_url(args.plant)[0] != "udpout":
             raise ConfigError(
                 f"--plant {args.plant!r}: the companion connects: use udpout:HOST:PORT"
@@ -179,7 +187,7 @@ def _recorder(args: argparse.Namespace, sc: scenario_mod.CompanionScenario) -> R
         "qball-ftc": __version__,
         "clock": "realtime" if args.realtime else "lockstep",
     }
-    return Recorder(args.record, text, versions)
+    return Recorder(args.record, text, versions, args.figure_series)
 
 
 def _write_result(args: argparse.Namespace, summary: dict[str, Any]) -> None:

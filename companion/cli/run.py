@@ -15,6 +15,7 @@ import os
 import queue
 import re
 import sys
+import tempfile
 import threading
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
@@ -147,6 +148,12 @@ def fly_all(
         daemon=True,
     ).start()
     bars = FlightBars()
+    # Each flight's writer saves the figure's series here: drawn without reading back the
+    # log (companion/log/series.py, FigureTap).
+    series_dir = tempfile.TemporaryDirectory(prefix="qball-ftc-")
+
+    def series_file(job: Job, mode: str) -> Path:
+        return Path(series_dir.name) / f"{jobs.index(job)}-{mode}.pickle"
 
     def one(job: Job, mode: str) -> dict[str, Any]:
         placement, position = slots.get()
@@ -159,7 +166,7 @@ def fly_all(
                     on_line = stack.enter_context(bar)
                 return fly_mode(
                     job.scenario, job.out, mode, realtime=realtime, signing_key=signing_key,
-                    cpus=placement, on_line=on_line,
+                    cpus=placement, on_line=on_line, figure_series=series_file(job, mode),
                 )  # fmt: skip
         finally:
             slots.put((placement, position))
@@ -173,7 +180,8 @@ def fly_all(
             for mode in job.modes:
                 results[mode] = next(futures).result()
                 if results[mode].get("ok"):
-                    report(job.out / f"{mode}.mcap", job.out)  # pyplot: in this thread only
+                    # pyplot: in this thread only
+                    report(job.out / f"{mode}.mcap", job.out, series_file(job, mode))
                 (job.out / "summary.json").write_text(json.dumps(results, indent=2) + "\n")
             title = f"### {titles[k]}\n" if titles is not None else ""
             # Above the bars of the flights still flying (the next scenario's).
@@ -181,6 +189,7 @@ def fly_all(
             ok = ok and all(r.get("ok") for r in results.values())
     finally:
         pool.shutdown(wait=True, cancel_futures=True)  # Ctrl-C: flights not started never fly
+        series_dir.cleanup()
         for job in jobs:  # nothing flew: leave nothing behind
             if created[job.out] and job.out.exists() and not any(job.out.iterdir()):
                 job.out.rmdir()
@@ -207,11 +216,12 @@ def _import_pyplot_meanwhile(low_priority: bool) -> None:
     import_pyplot()
 
 
-def report(log: Path, out: Path) -> None:
-    """The flight's figure and summary (:func:`companion.log.report.report`)."""
+def report(log: Path, out: Path, series: Path) -> None:
+    """The flight's figure and summary (:func:`companion.log.report.report`), from the
+    series its writer saved (if it did)."""
     from companion.log.report import report as draw
 
-    draw(log, out)
+    draw(log, out, series)
 
 
 def _fmt(v: Any, spec: str) -> str:

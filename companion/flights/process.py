@@ -76,8 +76,10 @@ def fly_mode(
     signing_key: str | None = None,
     cpus: tuple[int, int] | None = None,
     on_line: Callable[[str], None] | None = None,
+    figure_series: Path | None = None,
 ) -> dict[str, Any]:
-    """Fly ``mode``: the plant and the companion against it, recording ``out/<mode>.mcap``.
+    """Fly ``mode``: the plant and the companion against it, recording ``out/<mode>.mcap``
+    (and the report's series to ``figure_series``, if given).
 
     ``cpus`` pins the plant and the companion, in that order (the same CPU for both, or
     :func:`lone_cpus`: then both poll for the other's frames, :data:`LONE_POLL_US`); None
@@ -110,7 +112,7 @@ def fly_mode(
     last: collections.deque[str] = collections.deque(maxlen=ERROR_LINES)
     try:
         companion = subprocess.Popen(
-            _companion_args(scenario, out, mode, port, common),
+            _companion_args(scenario, out, mode, port, common, figure_series),
             stdin=subprocess.PIPE,
             stdout=subprocess.PIPE,
             stderr=subprocess.STDOUT,
@@ -186,15 +188,22 @@ def _plant_args(scenario: Path, mode: str, listen_fd: int, common: list[str]) ->
 
 
 def _companion_args(
-    scenario: Path, out: Path, mode: str, plant_port: int, common: list[str]
+    scenario: Path,
+    out: Path,
+    mode: str,
+    plant_port: int,
+    common: list[str],
+    figure_series: Path | None = None,
 ) -> list[str]:
     """``qball-companion`` against the plant, recording ``DIR/<mode>.mcap``."""
+    series = [] if figure_series is None else ["--figure-series", str(figure_series)]
     return [
         *(sys.executable, "-m", "companion.cli.companion"),
         *("--plant", f"udpout:127.0.0.1:{plant_port}", "--gcs", "udpin:127.0.0.1:0"),
         "--wait-for-plant",
         *("--scenario", str(scenario), "--mode", mode),
         *("--result", str(out / f"{mode}.result.json"), "--record", str(out / f"{mode}.mcap")),
+        *series,
         *common,
     ]
 

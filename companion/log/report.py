@@ -12,7 +12,7 @@ import numpy as np
 from companion import scenario as scenario_mod
 from companion.errors import ConfigError
 from companion.log.reader import message_counts, messages_as_written, metadata
-from companion.log.series import Series
+from companion.log.series import SERIES_TOPICS, FigureSeries, load_figure_series
 
 FIGURE_DPI = 90
 # Fixed margins (what tight_layout chose, with room for wider tick labels and the two-line
@@ -32,62 +32,10 @@ MARKS = {
 FAULT_KEY = "red dashed: fault"
 
 
-SERIES_TOPICS = (
-    "/vehicle/state",
-    "/companion/reference",
-    "/companion/control",
-    "/companion/fdd",
-    "/truth/fault",
-    "/companion/decision",
-)
-
-
-class _Series:
-    """The figure's series of one log, filled message by message."""
-
-    def __init__(self, counts: dict[str, int]) -> None:
-        self.counts = counts
-        self.state = Series(6, counts.get("/vehicle/state", 0))
-        self.ref = Series(5, counts.get("/companion/reference", 0))
-        self.ctrl = Series(5, counts.get("/companion/control", 0))
-        self.fdd = Series(5, counts.get("/companion/fdd", 0))
-        self.truth: dict[int, Series] = {}
-        self.decisions: list[dict[str, Any]] = []
-
-    def add(self, topic: str, d: Any) -> None:
-        if topic == "/vehicle/state":
-            self.state.add([d["t_s"], *d["pos_ned_m"], d["rpy_rad"][1], d["rpy_rad"][2]])
-        elif topic == "/companion/reference":
-            self.ref.add([d["t_s"], *d["pos_ned_m"], d["pitch_rad"]])
-        elif topic == "/companion/control":
-            self.ctrl.add([d["t_s"], *d["pwm_cmd"]])
-        elif topic == "/companion/fdd":
-            self.fdd.add([d["t_s"], *d["w_hat"]])
-        elif topic == "/truth/fault":
-            motor = d["motor"]
-            if motor not in self.truth:
-                self.truth[motor] = Series(2, self.counts.get("/truth/fault", 0))
-            self.truth[motor].add((d["t_s"], d["w"]))
-        else:
-            self.decisions.append(d)
-
-    def arrays(self) -> dict[str, Any]:
-        return {
-            "state": self.state.array(),
-            "ref": self.ref.array(),
-            "ctrl": self.ctrl.array(),
-            "fdd": self.fdd.array(),
-            "truth": {m: [tuple(r) for r in t.array().tolist()] for m, t in self.truth.items()},
-            "decisions": self.decisions,
-            "steps": self.state.rows,
-            "finite": self.state.finite,
-        }
-
-
 def _series(log: Path) -> dict[str, Any]:
     """The figure's series, in bounded memory however long the flight
     (:mod:`companion.log.series`); a damaged message is one line, not a traceback."""
-    series = _Series(message_counts(log))
+    series = FigureSeries(message_counts(log))
     try:
         for m in messages_as_written(log, SERIES_TOPICS):
             series.add(m.topic, m.json())
@@ -109,16 +57,21 @@ def import_pyplot() -> Any:
     return plt
 
 
-def report(log: str | Path, out_dir: str | Path) -> dict[str, Any]:
+def report(
+    log: str | Path, out_dir: str | Path, series: str | Path | None = None
+) -> dict[str, Any]:
     """Draw the figure and write the summary; returns what was written, the title's key to
     the vertical marks and, per panel, each drawn line's label, number of points and range
-    (what the figure shows)."""
+    (what the figure shows). ``series``: what the log's writer saved of the figure's
+    series (:class:`companion.log.series.FigureTap`), the same as reading the log back;
+    where there is none, the log is read."""
     plt = import_pyplot()
 
     log, out = Path(log), Path(out_dir)
     meta = metadata(log)  # the whole log is read before anything is written
     scenario = tomllib.loads(meta.get("scenario", {}).get("toml", "") or "")
-    s = _series(log)
+    saved = None if series is None else load_figure_series(series)
+    s = saved if saved is not None else _series(log)
     try:
         out.mkdir(parents=True, exist_ok=True)
     except OSError as exc:

@@ -1,4 +1,5 @@
-"""A figure's time series read from a log of any length in bounded memory.
+"""A figure's time series read from a log of any length in bounded memory, and the same
+series gathered while the log is written.
 
 A line of the report's figure is a few hundred pixels wide; an hour's flight has 720,000
 periods. Up to :data:`MAX_ROWS` rows a series keeps every row (every shipped scenario's
@@ -11,8 +12,13 @@ grow with the flight.
 from __future__ import annotations
 
 import math
+import os
+import pickle
 from array import array
+from collections import Counter
 from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -59,3 +65,101 @@ class Series:
         if not self._kept:
             return np.array([])
         return np.frombuffer(self._kept, dtype=float).reshape(-1, self.width).copy()
+
+
+SERIES_TOPICS = (
+    "/vehicle/state",
+    "/companion/reference",
+    "/companion/control",
+    "/companion/fdd",
+    "/truth/fault",
+    "/companion/decision",
+)
+
+
+class FigureSeries:
+    """The report's series of one log, filled message by message (``counts``: each topic's
+    number of messages, which decides how far a long series is thinned)."""
+
+    def __init__(self, counts: dict[str, int]) -> None:
+        self.counts = counts
+        self.state = Series(6, counts.get("/vehicle/state", 0))
+        self.ref = Series(5, counts.get("/companion/reference", 0))
+        self.ctrl = Series(5, counts.get("/companion/control", 0))
+        self.fdd = Series(5, counts.get("/companion/fdd", 0))
+        self.truth: dict[int, Series] = {}
+        self.decisions: list[dict[str, Any]] = []
+
+    def add(self, topic: str, d: Any) -> None:
+        if topic == "/vehicle/state":
+            self.state.add([d["t_s"], *d["pos_ned_m"], d["rpy_rad"][1], d["rpy_rad"][2]])
+        elif topic == "/companion/reference":
+            self.ref.add([d["t_s"], *d["pos_ned_m"], d["pitch_rad"]])
+        elif topic == "/companion/control":
+            self.ctrl.add([d["t_s"], *d["pwm_cmd"]])
+        elif topic == "/companion/fdd":
+            self.fdd.add([d["t_s"], *d["w_hat"]])
+        elif topic == "/truth/fault":
+            motor = d["motor"]
+            if motor not in self.truth:
+                self.truth[motor] = Series(2, self.counts.get("/truth/fault", 0))
+            self.truth[motor].add((d["t_s"], d["w"]))
+        else:
+            self.decisions.append(d)
+
+    def arrays(self) -> dict[str, Any]:
+        return {
+            "state": self.state.array(),
+            "ref": self.ref.array(),
+            "ctrl": self.ctrl.array(),
+            "fdd": self.fdd.array(),
+            "truth": {m: [tuple(r) for r in t.array().tolist()] for m, t in self.truth.items()},
+            "decisions": self.decisions,
+            "steps": self.state.rows,
+            "finite": self.state.finite,
+        }
+
+
+class FigureTap:
+    """The report's series gathered by the log's writer from the messages it writes, in
+    the order it writes them, while no topic has more than :data:`MAX_ROWS` messages: then
+    reading the log back keeps every row as well, and both are the same numbers
+    (tests/integration/test_log.py holds them to each other). ``qball-ftc run`` draws from
+    them instead of reading its log back: parsing a 40 s flight's 32,000 JSON views took
+    0.3 s, an eighth of the flight's own time. Longer flights are thinned by their final
+    counts, which the writer does not know ahead: the tap gives up, and the figure reads
+    the log."""
+
+    def __init__(self) -> None:
+        self.series: FigureSeries | None = FigureSeries(dict.fromkeys(SERIES_TOPICS, MAX_ROWS))
+        self.counts: Counter[str] = Counter()
+
+    def add(self, topic: str, d: Any) -> None:
+        if self.series is None:
+            return
+        self.counts[topic] += 1
+        if self.counts[topic] > MAX_ROWS:
+            self.series = None  # thinned when read back: this would draw something else
+            return
+        self.series.add(topic, d)
+
+    def save(self, path: str | Path) -> bool:
+        """The series to ``path`` (whole, or not at all); False if it gave up."""
+        if self.series is None:
+            return False
+        tmp = Path(f"{path}.part")
+        with tmp.open("wb") as f:
+            pickle.dump(self.series.arrays(), f, protocol=pickle.HIGHEST_PROTOCOL)
+        os.replace(tmp, path)
+        return True
+
+
+def load_figure_series(path: str | Path) -> dict[str, Any] | None:
+    """What :meth:`FigureTap.save` wrote (a private file of this run's own writer), or None
+    if it did not."""
+    try:
+        with Path(path).open("rb") as f:
+            arrays: dict[str, Any] = pickle.load(f)
+    except (OSError, pickle.UnpicklingError, EOFError):
+        return None
+    return arrays

@@ -29,6 +29,7 @@ from typing import Any
 
 from companion.errors import ConfigError
 from companion.log.channels import CHANNELS, build_views
+from companion.log.series import SERIES_TOPICS, FigureTap
 
 FLUSH_PERIOD_NS = 250_000_000  # of log time: a kill -9 loses at most this and what is in flight
 PIPE_BYTES = 1 << 20  # Linux lets an unprivileged process ask for up to 1 MiB
@@ -46,7 +47,15 @@ _LEN = struct.Struct("<I")
 class Recorder:
     """The loop's side: :meth:`raw`, :meth:`json`, :meth:`step` queue; :meth:`end_step` sends."""
 
-    def __init__(self, path: str | Path, scenario_text: str, info: dict[str, str]) -> None:
+    def __init__(
+        self,
+        path: str | Path,
+        scenario_text: str,
+        info: dict[str, str],
+        figure_series: str | Path | None = None,
+    ) -> None:
+        """Record to ``path``; with ``figure_series``, the writer also saves the report's
+        series there once the log is complete (:class:`FigureTap`)."""
         self.path = Path(path)
         try:
             self.path.open("wb").close()
@@ -62,7 +71,14 @@ class Recorder:
             target=_writer_main,
             name="mcap-writer",
             daemon=False,
-            args=(str(self.path), read_fd, self._fd, scenario_text, {**info, **versions()}),
+            args=(
+                str(self.path),
+                read_fd,
+                self._fd,
+                scenario_text,
+                {**info, **versions()},
+                None if figure_series is None else str(figure_series),
+            ),
         )
         self._proc.start()
         os.close(read_fd)
@@ -144,9 +160,14 @@ def versions() -> dict[str, str]:
 
 
 def _writer_main(
-    path: str, fd: int, write_fd: int, scenario_text: str, info: dict[str, str]
+    path: str,
+    fd: int,
+    write_fd: int,
+    scenario_text: str,
+    info: dict[str, str],
+    figure_series: str | None = None,
 ) -> None:
-    """The writer process: pipe in, MCAP out."""
+    """The writer process: pipe in, MCAP out (and the report's series, if asked)."""
     os.close(write_fd)  # else the pipe never reports the loop's end
     _leave_the_loops_cpu()
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C stops the loop; this drains, ends
@@ -154,7 +175,7 @@ def _writer_main(
 
     with open(path, "wb") as f, os.fdopen(fd, "rb", buffering=0) as pipe:
         w, ids = _start(f, scenario_text, info)
-        seq: dict[str, int] = {}
+        log = _Log(w, ids, None if figure_series is None else FigureTap())
         last_flush_ns: int | None = None
         tail: dict[str, Any] | None = None
         for batch in _batches(pipe):
@@ -163,7 +184,7 @@ def _writer_main(
                 if key == "close":
                     tail = payload
                     continue
-                _add(w, ids, seq, key, log_ns, pub_ns, payload, keeping_up)
+                log.add(key, log_ns, pub_ns, payload, keeping_up)
                 # Flush on log time: the wall clock in real time, simulation time in
                 # lockstep (faster than the wall, and the same chunks in every run). Log
                 # time that goes back (a restarted plant in lockstep) starts the count again.
@@ -175,6 +196,8 @@ def _writer_main(
         if tail is not None:
             _add_tail(w, tail)
         w.finish()
+    if log.tap is not None and figure_series is not None:
+        log.tap.save(figure_series)
 
 
 def _start(f: Any, scenario_text: str, info: dict[str, str]) -> tuple[Any, dict[str, int]]:
@@ -201,26 +224,36 @@ def _start(f: Any, scenario_text: str, info: dict[str, str]) -> tuple[Any, dict[
 _compact_json = json.JSONEncoder(separators=(",", ":")).encode
 
 
-def _add(
-    w: Any,
-    ids: dict[str, int],
-    seq: dict[str, int],
-    key: str,
-    log_ns: int,
-    pub_ns: int,
-    payload: Any,
-    yield_cpu: bool = False,
-) -> None:
-    """One record as its MCAP messages: a period's numbers as their decoded views, a frame
-    byte for byte, anything else as JSON; with ``yield_cpu``, the CPU goes to whatever else
-    is runnable after each message (a plant or companion woken meanwhile goes first)."""
-    records = build_views(log_ns, pub_ns, payload) if key == "step" else [(key, payload)]
-    for k, p in records:
-        data = p if isinstance(p, bytes) else _compact_json(p).encode()
-        seq[k] = seq.get(k, 0) + 1
-        w.add_message(ids[k], log_ns, data, pub_ns, seq[k])
-        if yield_cpu:
-            os.sched_yield()
+# The records whose messages the report draws, and their topics.
+_SERIES_TOPIC = {k: c[0] for k, c in CHANNELS.items() if c[0] in SERIES_TOPICS}
+
+
+class _Log:
+    """The MCAP file being written: mcap's writer, the channels' ids, each channel's
+    sequence number, and the figure's series (``tap``) if they are wanted."""
+
+    def __init__(self, w: Any, ids: dict[str, int], tap: FigureTap | None) -> None:
+        self.w = w
+        self.ids = ids
+        self.seq: dict[str, int] = {}
+        self.tap = tap
+
+    def add(self, key: str, log_ns: int, pub_ns: int, payload: Any, yield_cpu: bool) -> None:
+        """One record as its MCAP messages: a period's numbers as their decoded views, a
+        frame byte for byte, anything else as JSON; with ``yield_cpu``, the CPU goes to
+        whatever else is runnable after each message (a plant or companion woken
+        meanwhile goes first)."""
+        records = build_views(log_ns, pub_ns, payload) if key == "step" else [(key, payload)]
+        for k, p in records:
+            data = p if isinstance(p, bytes) else _compact_json(p).encode()
+            self.seq[k] = self.seq.get(k, 0) + 1
+            self.w.add_message(self.ids[k], log_ns, data, pub_ns, self.seq[k])
+            if self.tap is not None and k in _SERIES_TOPIC:
+                # A view's numbers as they are (JSON gives every float back exactly); a
+                # decision as read back (its tuples become lists).
+                self.tap.add(_SERIES_TOPIC[k], p if key == "step" else json.loads(data))
+            if yield_cpu:
+                os.sched_yield()
 
 
 def _batches(pipe: Any) -> Iterator[list[tuple[str, int, int, Any]]]:

@@ -233,6 +233,29 @@ def test_report_draws_the_papers_panels(sitl_factory: Any, tmp_path: Path) -> No
     assert json.loads(Path(info["summary"]).read_text())["diagnosed_motor"] == 2
 
 
+def test_the_writers_figure_series_are_the_logs_own(sitl_factory: Any, tmp_path: Path) -> None:
+    """``qball-ftc run`` draws from the series the writer saved as it wrote the log: the
+    same numbers, bit for bit, as reading the log back, so the same figure."""
+    import pickle
+
+    from companion.log.report import _series, report
+    from companion.log.series import load_figure_series
+
+    log, saved = tmp_path / "run.mcap", tmp_path / "run.series"
+    fly(sitl_factory, tmp_path, SATURATING, "--mode", "ftc+replan", "--duration-s", "8",
+        "--record", str(log), "--figure-series", str(saved))  # fmt: skip
+    mine, read_back = load_figure_series(saved), _series(log)
+    assert mine is not None and set(mine) == set(read_back)
+    for key in ("state", "ref", "ctrl", "fdd"):
+        assert mine[key].shape == read_back[key].shape == (1600, mine[key].shape[1])
+        assert mine[key].tobytes() == read_back[key].tobytes()
+    for key in ("truth", "decisions", "steps", "finite"):
+        assert pickle.dumps(mine[key]) == pickle.dumps(read_back[key]), key
+    assert set(mine["truth"]) == {1, 2, 3, 4} and len(mine["decisions"]) >= 3
+    drawn = report(log, tmp_path / "a", saved)
+    assert Path(drawn["png"]).read_bytes() == Path(report(log, tmp_path / "b")["png"]).read_bytes()
+
+
 def test_replay_restreams_the_telemetry_to_a_ground_station(
     sitl_factory: Any, tmp_path: Path
 ) -> None:

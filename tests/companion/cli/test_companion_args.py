@@ -14,9 +14,10 @@ from companion.cli.companion import main
         (["--poll-us", "-1"], "--poll-us -1: expected 0..50000"),
         (["--poll-us", "60000"], "--poll-us 60000: expected 0..50000"),
         (["--poll-us", "100", "--realtime"], "--poll-us is for lockstep"),
+        (["--figure-series", "/tmp/series"], "--figure-series comes with --record"),
     ],
 )
-def test_a_bad_poll_is_one_line(
+def test_a_bad_option_is_one_line(
     args: list[str], why: str, capsys: pytest.CaptureFixture[str]
 ) -> None:
     assert main([*args, "--plant", "udpout:127.0.0.1:9"]) == 2

@@ -14,9 +14,10 @@ from mcap.reader import make_reader
 from mcap.writer import CompressionType, Writer
 
 from companion.errors import ConfigError
+from companion.log import series
 from companion.log.reader import _chunk_messages, message_counts, messages, messages_as_written
 from companion.log.report import report
-from companion.log.series import MAX_ROWS, Series
+from companion.log.series import MAX_ROWS, FigureTap, Series, load_figure_series
 from companion.log.writer import Recorder
 
 
@@ -137,3 +138,29 @@ def test_a_message_record_shorter_than_its_fields_is_refused() -> None:
     records = struct.pack("<BQ", 5, 10) + b"\0" * 10 + struct.pack("<BQ", 5, 22) + b"\0" * 22
     with pytest.raises(ValueError, match="shorter than its fields"):
         list(_chunk_messages(records, {0}))
+
+
+def test_the_writers_tap_gives_up_where_reading_back_would_thin(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """Up to MAX_ROWS messages a topic, the tap keeps every row, as reading the log back
+    does; one more and it saves nothing (read back, the series would be thinned by counts
+    the writer cannot know ahead), and the figure reads the log."""
+    monkeypatch.setattr(series, "MAX_ROWS", 5)
+    for rows, saved in ((5, True), (6, False)):
+        tap = FigureTap()
+        for k in range(rows):
+            tap.add(
+                "/vehicle/state",
+                {"t_s": 0.005 * k, "pos_ned_m": [k, 0, -1], "rpy_rad": [0, 0.1, 0]},
+            )
+            tap.add("/companion/decision", {"t_s": 0.005 * k, "kind": "plan"})
+        path = tmp_path / f"{rows}.series"
+        assert tap.save(path) is saved and path.exists() is saved
+        got = load_figure_series(path)
+        if saved:
+            assert got is not None and got["state"].shape == (5, 6) and got["steps"] == 5
+            assert got["state"][:, 1].tolist() == [0.0, 1.0, 2.0, 3.0, 4.0]
+            assert len(got["decisions"]) == 5
+        else:
+            assert got is None

@@ -90,7 +90,7 @@ def test_a_writer_keeping_up_yields_after_every_message_of_a_period(
     values = [0.5] * channels.SIZE
     for yield_cpu in (True, False):
         events.clear()
-        writer._add(FakeWriter(), ids, {}, "step", 0, 0, values, yield_cpu)
+        writer._Log(FakeWriter(), ids, None).add("step", 0, 0, values, yield_cpu)
         views = [f"message {ids[k]}" for k, _ in channels.build_views(0, 0, values)]
         assert len(views) == 6
         expected = [e for v in views for e in (v, "yield")] if yield_cpu else views
