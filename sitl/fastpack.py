@@ -14,7 +14,7 @@ from __future__ import annotations
 import struct
 from typing import Any
 
-from sitl.mav import Codec, mavlink
+from sitl.mav import Codec, frame_crc, mavlink
 
 _HEADER = struct.Struct("<BBBBBBBHB")  # magic, len, incompat, compat, seq, sys, comp, id
 _CRC = struct.Struct("<H")
@@ -49,7 +49,7 @@ class FastFrame:
             self.msgid >> 16,
         )
         body = header + payload
-        return body + _CRC.pack(_crc(body[1:], self.crc_extra))
+        return body + _CRC.pack(frame_crc(body[1:], self.crc_extra))
 
     def _flat(self, fields: tuple[Any, ...]) -> tuple[Any, ...] | list[Any]:
         """The payload's values: each array field's elements in its place."""
@@ -62,13 +62,6 @@ class FastFrame:
             else:
                 flat.append(f)
         return flat
-
-
-def _crc(covered: bytes, crc_extra: bytes) -> int:
-    """pymavlink's CRC of a frame: x25 over header and payload, then the extra byte."""
-    if mavlink.mcrf4xx is None:  # pragma: no cover - pymavlink without its C helper
-        return int(mavlink.x25crc(covered + crc_extra).crc)
-    return int(mavlink.mcrf4xx(crc_extra, mavlink.mcrf4xx(covered, 0xFFFF)))
 
 
 ATTITUDE = FastFrame(mavlink.MAVLink_attitude_message)

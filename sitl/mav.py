@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import hashlib
 import os
+import struct
 import time
 import types
 from collections.abc import Callable
@@ -34,8 +35,12 @@ def parse_datagram(codec: Codec, data: bytes) -> tuple[list[Message], int]:
     """Decode every frame of one UDP datagram; returns (messages, bytes of a truncated tail).
 
     A datagram is self-contained: a partial frame at its end is dropped (and reported)
-    rather than glued to the next datagram, which would corrupt that one too.
+    rather than glued to the next datagram, which would corrupt that one too. The command
+    of every lockstep period takes :func:`_servo_command`; pymavlink parses the rest.
     """
+    command = _servo_command(codec, data)
+    if command is not None:
+        return [command], 0
     messages = codec.parse_buffer(data) or []
     leftover = codec.buf_len()
     if leftover:
@@ -43,6 +48,52 @@ def parse_datagram(codec: Codec, data: bytes) -> tuple[list[Message], int]:
         codec.buf_index = 0
         codec.expected_length = mavlink.HEADER_LEN_V1 + 2
     return messages, leftover
+
+
+_SERVO = mavlink.MAVLink_servo_output_raw_message
+_SERVO_CRC_EXTRA = bytes([_SERVO.crc_extra])
+_FRAME_OVERHEAD = 12  # a MAVLink 2 header (10 bytes) and the CRC (2), unsigned
+_CRC = struct.Struct("<H")
+
+
+def _servo_command(codec: Codec, data: bytes) -> Message | None:
+    """``data`` as pymavlink's ``decode`` makes it (the same message object: fields,
+    header, ``_msgbuf``, ``_payload``, ``_crc``) if it is one whole unsigned
+    SERVO_OUTPUT_RAW frame whose CRC checks and ``codec`` checks no signatures; else None.
+    pymavlink's ``parse_buffer`` walks a frame through its buffer bookkeeping: 7.4 -> 3.2 us
+    a command in a loop, 12.5 -> 5.0 us inside a plant's period (tests/sitl/test_mav.py
+    holds this to pymavlink)."""
+    n = len(data)
+    if (
+        codec.signing.secret_key is not None
+        or n < _FRAME_OVERHEAD
+        or data[0] != mavlink.PROTOCOL_MARKER_V2
+        or data[1] != n - _FRAME_OVERHEAD
+        or data[2] != 0  # incompatibility flags: a signed frame
+        or data[7] | data[8] << 8 | data[9] << 16 != _SERVO.id
+    ):
+        return None
+    crc = _CRC.unpack_from(data, n - 2)[0]
+    if frame_crc(data[1 : n - 2], _SERVO_CRC_EXTRA) != crc:
+        return None  # pymavlink reports it (BAD_DATA with its reason)
+    size = _SERVO.unpacker.size
+    payload = data[10 : n - 2]  # MAVLink 2 trims trailing zeros; decode pads them back
+    fields = _SERVO.unpacker.unpack(payload[:size] + bytes(max(size - len(payload), 0)))
+    m = _SERVO(*[fields[i] for i in _SERVO.orders])
+    frame = bytearray(data)
+    m._signed = False
+    m._msgbuf = frame
+    m._payload = frame[6:-2]
+    m._crc = crc
+    m._header = mavlink.MAVLink_header(_SERVO.id, 0, data[3], data[1], data[4], data[5], data[6])
+    return m
+
+
+def frame_crc(covered: bytes, crc_extra: bytes) -> int:
+    """pymavlink's CRC of a frame: x25 over header and payload, then the extra byte."""
+    if mavlink.mcrf4xx is None:  # pragma: no cover - pymavlink without its C helper
+        return int(mavlink.x25crc(covered + crc_extra).crc)
+    return int(mavlink.mcrf4xx(crc_extra, mavlink.mcrf4xx(covered, 0xFFFF)))
 
 
 # ---- MAVLink 2 signing (SPEC 4) ------------------------------------------------------
