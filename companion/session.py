@@ -8,6 +8,7 @@ clock: every new state is answered with a command at once.
 
 from __future__ import annotations
 
+import functools
 import math
 import time
 from collections.abc import Callable
@@ -27,6 +28,7 @@ from companion.link.codec import (
     parse_datagram,
     u32,
 )
+from companion.link.fastpath import servo_frame
 from companion.link.ground_station import GroundStation, Refusal
 from companion.link.telemetry import StateAssembler
 from companion.link.udp import Link
@@ -100,22 +102,14 @@ class Session:
             self._t_ms = t_ms
             t_in = time.perf_counter_ns()
             out = self.core.step(t_s, x)
-            command = self.codec.servo_output_raw_encode(
-                u32(t_ms * 1000),
-                0,
-                *out.pwm_us,
-                0,
-                0,
-                0,
-                0,
-            )
+            command = functools.partial(servo_frame, self.codec, u32(t_ms * 1000), out.pwm_us)
             mark = self.recorder.mark() if self.recorder is not None else 0
             log_ns = self.log_ns()  # the period's records are stamped before its command
             # Heartbeat first: the plant's answer to it then always comes before this
             # period's state, so a lockstep log has the same order in every run. Packed in
             # the order sent: signed frames must carry increasing time stamps.
             heartbeat = self._plant_heartbeat(step)
-            self._send_plant(command.pack(self.codec))
+            self._send_plant(command())
             self._latency_us[min((time.perf_counter_ns() - t_in) // 1000, LATENCY_BINS_US - 1)] += 1
             self.core.settle()
             if isinstance(self.core.searches, SearchesAfterSend):  # asked for this period
@@ -244,7 +238,9 @@ class Session:
                 break
         raise LinkError(f"no state from the plant within {HANDSHAKE_S:.0f} s")
 
-    def _await_state(self, expected_ms: int | None, command: Any) -> tuple[int, np.ndarray]:
+    def _await_state(
+        self, expected_ms: int | None, command: Callable[[], bytes]
+    ) -> tuple[int, np.ndarray]:
         """This period's state; in lockstep, ``command`` is sent again while it does not come
         (packed afresh: a signed resend must carry a new time stamp, or it is a replay)."""
         for _ in range(MAX_RESENDS):
@@ -255,7 +251,7 @@ class Session:
                 raise KeyboardInterrupt
             if self.lockstep:
                 self.counters.resends += 1
-                self._send_plant(command.pack(self.codec))
+                self._send_plant(command())
             elif time.monotonic() - self._last_heartbeat >= HEARTBEAT_S:
                 # Real time: keep saying we are here (a restarted plant learns its peers so).
                 self._last_heartbeat = time.monotonic()

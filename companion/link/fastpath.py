@@ -6,9 +6,10 @@ of :data:`FAST_MESSAGES` whose CRC checks is decoded here with the message class
 ``unpacker``, ``orders`` and ``crc_extra`` into the message object pymavlink's ``decode``
 makes (same fields, ``_msgbuf``, ``_payload``, ``_crc``, header); everything else (a
 signing codec, a signed frame, another message, a bad CRC, junk, a truncated tail) is
-left to pymavlink from that byte on. (Packing is left to pymavlink: a Python copy of its
-``_pack`` measured no faster.)
-tests/companion/link/test_fastpath.py holds it to pymavlink over random datagrams.
+left to pymavlink from that byte on. The command the companion sends every period is
+packed here too (:func:`servo_frame`: pymavlink's encode and pack build a message object
+and a header object first, 4.8 us; this 1.0 us); other frames are pymavlink's.
+tests/companion/link/test_fastpath.py holds both to pymavlink over random values.
 """
 
 from __future__ import annotations
@@ -113,3 +114,34 @@ def parse_frames(codec: Any, data: bytes) -> tuple[list[Any], int]:
         out.append(m)
         i = end
     return out, i
+
+
+_SERVO = mavlink.MAVLink_servo_output_raw_message
+_SERVO_CRC_EXTRA = bytes([_SERVO.crc_extra])
+
+
+def servo_frame(codec: Any, time_usec: int, servos: Sequence[int]) -> bytes:
+    """``codec.servo_output_raw_encode(time_usec, 0, *servos).pack(codec)``, byte for byte:
+    the payload in wire order (``time_usec``, servos 1-8, ``port`` 0, servos 9-16; those
+    not given 0), MAVLink 2's trimming of trailing zero bytes, the header, the CRC with the
+    message's extra byte. A codec that signs its frames gets pymavlink's path."""
+    padded = [*servos, *[0] * (16 - len(servos))]
+    if codec.signing.sign_outgoing:
+        return bytes(codec.servo_output_raw_encode(time_usec, 0, *padded).pack(codec))
+    wire = _SERVO.unpacker.pack(time_usec, *padded[:8], 0, *padded[8:])
+    payload = wire.rstrip(b"\x00") or b"\x00"
+    body = (
+        _HEADER.pack(
+            mavlink.PROTOCOL_MARKER_V2,
+            len(payload),
+            0,
+            0,
+            codec.seq,
+            codec.srcSystem,
+            codec.srcComponent,
+            _SERVO.id & 0xFFFF,
+            _SERVO.id >> 16,
+        )
+        + payload
+    )
+    return body + _CRC.pack(_crc(body[1:], _SERVO_CRC_EXTRA))

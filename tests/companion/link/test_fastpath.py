@@ -115,3 +115,31 @@ def test_a_signing_codec_is_left_to_pymavlink() -> None:
     enable_signing(codec, bytes(32), 0, lambda msg_id: True)
     messages, start = fastpath.parse_frames(codec, _frame(rng, fastpath.FAST_MESSAGES[0]))
     assert messages == [] and start == 0
+
+
+@pytest.mark.parametrize("seed", RNG_SEEDS)
+def test_the_command_packs_as_pymavlink_packs_it(seed: int) -> None:
+    """Random times, 4, 8 or 16 servo values (zeros often: MAVLink 2 trims them), any
+    system, component and sequence number."""
+    rng = np.random.default_rng(1000 + seed)
+    for _ in range(50):
+        codec = new_codec(int(rng.integers(0, 256)), int(rng.integers(0, 256)))
+        codec.seq = int(rng.integers(0, 256))
+        n = int(rng.choice([4, 8, 16]))
+        servos = [int(v) if rng.random() > 0.3 else 0 for v in rng.integers(0, 1 << 16, n)]
+        time_usec = int(rng.integers(0, 1 << 32)) if rng.random() > 0.1 else 0
+        padded = servos + [0] * (16 - n)
+        slow = codec.servo_output_raw_encode(time_usec, 0, *padded).pack(codec)
+        assert fastpath.servo_frame(codec, time_usec, servos) == bytes(slow)
+
+
+def test_a_signing_codec_signs_the_command_with_pymavlink() -> None:
+    key = bytes(range(32))
+    codec, peer = new_codec(), new_codec(1, 1)
+    for c in (codec, peer):
+        enable_signing(c, key, 0, lambda msg_id: False)
+    frame = fastpath.servo_frame(codec, 123_000, [1100, 1200, 1300, 1400])
+    assert frame[2] == 1 and len(frame) == 12 + frame[1] + 13  # flagged, with a signature
+    (m,) = peer.parse_buffer(frame) or []
+    assert m.get_type() == "SERVO_OUTPUT_RAW" and m._signed  # type: ignore[attr-defined]
+    assert (m.servo1_raw, m.servo4_raw, m.servo5_raw, m.time_usec) == (1100, 1400, 0, 123_000)
