@@ -3,10 +3,10 @@
 The control loop only appends compact records to a batch and, every few periods, writes
 the pickled batch to a non-blocking pipe; a *separate process* (no GIL shared with the
 loop; it yields its CPU after every message while it keeps up) turns the records into
-JSON views, adds them to the ``mcap`` writer (64 KiB zstd chunks: a third smaller than
-LZ4 at the same speed) and flushes a chunk at least every quarter second, so a
-``kill -9`` of both loses at most that. A batch the pipe cannot
-take is dropped and counted, never waited for.
+JSON views, adds them to the MCAP file (mcap's ``Writer``'s bytes, from
+:mod:`companion.log.mcap_writer`; 64 KiB zstd chunks) and flushes a chunk at least every
+quarter second, so a ``kill -9`` of both loses at most that. A batch the pipe cannot take
+is dropped and counted, never waited for.
 Raw MAVLink frames are stored byte for byte from ``get_msgbuf()``; the decoded views
 carry JSON schemas, the vehicle and the reference also as ``foxglove.PoseInFrame``.
 """
@@ -29,8 +29,10 @@ from typing import Any
 
 from companion.errors import ConfigError
 from companion.log.channels import CHANNELS, build_views
+from companion.log.mcap_writer import LogWriter
 from companion.log.series import SERIES_TOPICS, FigureTap
 
+CHUNK_BYTES = 64 * 1024  # zstd chunks: a third smaller than LZ4 at the same speed
 FLUSH_PERIOD_NS = 250_000_000  # of log time: a kill -9 loses at most this and what is in flight
 PIPE_BYTES = 1 << 20  # Linux lets an unprivileged process ask for up to 1 MiB
 BACKLOG_LIMIT = 4 << 20  # unsent bytes kept before new batches are dropped
@@ -200,11 +202,10 @@ def _writer_main(
         log.tap.save(figure_series)
 
 
-def _start(f: Any, scenario_text: str, info: dict[str, str]) -> tuple[Any, dict[str, int]]:
-    """An MCAP writer with every channel of SPEC 7.4 registered and the run's metadata."""
-    from mcap.writer import CompressionType, Writer
-
-    w = Writer(f, chunk_size=64 * 1024, compression=CompressionType.ZSTD)
+def _start(f: Any, scenario_text: str, info: dict[str, str]) -> tuple[LogWriter, dict[str, int]]:
+    """An MCAP writer (mcap's file, :mod:`companion.log.mcap_writer`) with every channel
+    of SPEC 7.4 registered and the run's metadata."""
+    w = LogWriter(f, CHUNK_BYTES)
     w.start(profile="", library=f"qball-ftc {info.get('qball-ftc', '')}")
     ids = {}
     for key, (topic, encoding, schema, meta) in CHANNELS.items():
@@ -232,7 +233,7 @@ class _Log:
     """The MCAP file being written: mcap's writer, the channels' ids, each channel's
     sequence number, and the figure's series (``tap``) if they are wanted."""
 
-    def __init__(self, w: Any, ids: dict[str, int], tap: FigureTap | None) -> None:
+    def __init__(self, w: LogWriter, ids: dict[str, int], tap: FigureTap | None) -> None:
         self.w = w
         self.ids = ids
         self.seq: dict[str, int] = {}
