@@ -104,6 +104,7 @@ def build_parser() -> Parser:
 
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(join_negative_values(sys.argv[1:] if argv is None else argv))
+    opened: list[Any] = []  # links to close if a later argument is refused
     try:
         sc = _scenario(args)
         if not 0 <= args.poll_us <= MAX_POLL_US:
@@ -122,9 +123,14 @@ def main(argv: list[str] | None = None) -> int:
         if args.wait_for_plant and not sys.stdin.readline():
             raise ConfigError("--wait-for-plant: stdin closed before the plant was ready")
         plant = open_link(args.plant, args.poll_us / 1e6)
+        opened.append(plant)
         gcs_link = open_link(args.gcs) if args.gcs else None
+        opened.append(gcs_link)
         recorder = _recorder(args, sc) if args.record else None
     except ConfigError as exc:
+        for link in opened:
+            if link is not None:
+                link.close()
         print(f"qball-companion: error: {exc}", file=sys.stderr)
         return 2
     if isinstance(gcs_link, UdpServerLink):

@@ -88,6 +88,9 @@ def _run(args: argparse.Namespace) -> int:
     scenario = scenario_mod.find(args.scenario)
     sc = scenario_mod.load(scenario)  # a bad file stops here with one line, before --out
     modes = args.mode or [sc.mode.value]
+    twice = sorted({m for m in modes if modes.count(m) > 1})
+    if twice:
+        raise ConfigError(f"--mode {twice[0]} given twice (each mode writes its own files)")
     if args.signing_key and not Path(args.signing_key).is_file():
         raise ConfigError(f"--signing-key {args.signing_key}: no such file")
     cpus = () if args.realtime or args.no_pin else loop_cpus()
@@ -120,6 +123,9 @@ def fly_all(
     (``lone_cpus``, each polling for the other's frames); without ``cpus`` (real time,
     ``--no-pin``) unpinned."""
     durations = {job.scenario: scenario_mod.load(job.scenario).duration_s for job in jobs}
+    # Each flight's writer saves the figure's series here: drawn without reading back the
+    # log (companion/log/series.py, FigureTap). Removed at the end, or at exit.
+    series_dir = tempfile.TemporaryDirectory(prefix="qball-ftc-")
     created = {job.out: not job.out.exists() for job in jobs}
     for job in jobs:
         try:
@@ -148,9 +154,6 @@ def fly_all(
         daemon=True,
     ).start()
     bars = FlightBars()
-    # Each flight's writer saves the figure's series here: drawn without reading back the
-    # log (companion/log/series.py, FigureTap).
-    series_dir = tempfile.TemporaryDirectory(prefix="qball-ftc-")
 
     def series_file(job: Job, mode: str) -> Path:
         return Path(series_dir.name) / f"{jobs.index(job)}-{mode}.pickle"

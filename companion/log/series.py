@@ -144,22 +144,29 @@ class FigureTap:
         self.series.add(topic, d)
 
     def save(self, path: str | Path) -> bool:
-        """The series to ``path`` (whole, or not at all); False if it gave up."""
-        if self.series is None:
+        """The series to ``path``, whole or not at all (never an older file left there);
+        False if the tap gave up or the file could not be written (the figure then reads
+        the log)."""
+        path, tmp = Path(path), Path(f"{path}.part")
+        try:
+            path.unlink(missing_ok=True)
+            if self.series is None:
+                return False
+            with tmp.open("wb") as f:
+                pickle.dump(self.series.arrays(), f, protocol=pickle.HIGHEST_PROTOCOL)
+            os.replace(tmp, path)
+        except OSError:
+            tmp.unlink(missing_ok=True)
             return False
-        tmp = Path(f"{path}.part")
-        with tmp.open("wb") as f:
-            pickle.dump(self.series.arrays(), f, protocol=pickle.HIGHEST_PROTOCOL)
-        os.replace(tmp, path)
         return True
 
 
 def load_figure_series(path: str | Path) -> dict[str, Any] | None:
     """What :meth:`FigureTap.save` wrote (a private file of this run's own writer), or None
-    if it did not."""
+    if there is none or it is not such a file."""
     try:
         with Path(path).open("rb") as f:
-            arrays: dict[str, Any] = pickle.load(f)
-    except (OSError, pickle.UnpicklingError, EOFError):
+            arrays = pickle.load(f)
+    except (OSError, EOFError, ValueError, TypeError, AttributeError, pickle.UnpicklingError):
         return None
-    return arrays
+    return arrays if isinstance(arrays, dict) else None

@@ -59,6 +59,8 @@ class Recorder:
         """Record to ``path``; with ``figure_series``, the writer also saves the report's
         series there once the log is complete (:class:`FigureTap`)."""
         self.path = Path(path)
+        if figure_series is not None:
+            _check_series_path(Path(figure_series), self.path)
         try:
             self.path.open("wb").close()
         except OSError as exc:
@@ -149,6 +151,18 @@ class Recorder:
         # No timeout: the command leaves without the interpreter's teardown (which would
         # have joined the writer), and a log is only complete once the writer is done.
         self._proc.join()
+
+
+def _check_series_path(series: Path, log: Path) -> None:
+    """``--figure-series`` must be a file of its own that can be written (one line if not;
+    an older one there is removed now, so it cannot be taken for this flight's)."""
+    if series.resolve() == log.resolve():
+        raise ConfigError(f"--figure-series {series}: the log itself (--record)")
+    try:
+        series.open("wb").close()
+        series.unlink()
+    except OSError as exc:
+        raise ConfigError(f"--figure-series {series}: cannot write ({exc.strerror})") from None
 
 
 def versions() -> dict[str, str]:

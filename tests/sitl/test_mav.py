@@ -75,7 +75,15 @@ def _variants(rng: np.random.Generator, frame: bytes) -> list[bytes]:
     flagged[2] = mavlink.MAVLINK_IFLAG_SIGNED
     extra = bytes([SERVO.crc_extra])
     flagged[-2:] = struct.pack("<H", mav.frame_crc(bytes(flagged[1:-2]), extra))
+    compat = bytearray(frame)  # a compatibility flag set, its CRC made good
+    compat[3] = 1
+    compat[-2:] = struct.pack("<H", mav.frame_crc(bytes(compat[1:-2]), extra))
+    longer = bytearray(frame[:-2]) + bytes([7]) * (40 - frame[1])  # a payload past the message's
+    longer[1] = 40
+    longer += struct.pack("<H", mav.frame_crc(bytes(longer[1:]), extra))
     return [
+        bytes(compat),
+        bytes(longer),
         bytes(flip),
         frame[: int(rng.integers(0, len(frame)))],  # truncated
         frame + bytes([int(rng.integers(0, 256))]),  # a byte too many

@@ -125,3 +125,55 @@ def test_only_a_flight_with_a_cpu_for_each_process_polls(
         assert args[args.index("--poll-us") + 1] == str(LONE_POLL_US)
     assert args[-2:] == ["--signing-key", "key.bin"]
     assert ("--realtime" in args) is realtime
+
+
+def test_each_figure_is_drawn_from_its_own_flights_saved_series(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """Every flight is given a series file of its own, and its figure is drawn from that
+    file, while it is there (two scenarios, two modes each: four files); none is left."""
+    from companion.cli import run
+
+    given: dict[tuple[str, str], Path] = {}
+    drawn: list[tuple[Path, Path, bytes]] = []
+
+    def fly_mode(
+        scenario: Path, out: Path, mode: str, *, figure_series: Path, **kwargs: object
+    ) -> dict[str, object]:
+        given[(out.name, mode)] = figure_series
+        figure_series.write_bytes(f"{out.name}/{mode}".encode())
+        return {"ok": True}
+
+    def report(log: Path, out: Path, series: Path) -> None:
+        drawn.append((log, series, series.read_bytes()))
+
+    monkeypatch.setattr(run, "fly_mode", fly_mode)
+    monkeypatch.setattr(run, "report", report)
+    monkeypatch.setattr(run, "table", lambda results: "")
+    modes = ["nominal", "ftc"]
+    jobs = [run.Job(find(name), tmp_path / name, modes) for name in ("paper-lab", "saturating")]
+    assert run.fly_all(jobs, False, True, None, ()) == 0
+    assert len(set(given.values())) == 4
+    for log, series, content in drawn:
+        name, mode = log.parent.name, log.stem
+        assert series == given[(name, mode)] and content == f"{name}/{mode}".encode()
+    assert len(drawn) == 4 and not any(p.exists() for p in given.values())
+
+
+def test_a_mode_given_twice_is_one_line(capsys: pytest.CaptureFixture[str]) -> None:
+    from companion.cli.main import main
+
+    argv = [
+        "run",
+        "--scenario",
+        "paper-lab",
+        "--out",
+        "/nonexistent/out",
+        "--mode",
+        "ftc",
+        "--mode",
+        "ftc",
+    ]
+    assert main(argv) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err == ["qball-ftc run: error: --mode ftc given twice (each mode writes its own files)"]

@@ -164,3 +164,18 @@ def test_the_writers_tap_gives_up_where_reading_back_would_thin(
             assert len(got["decisions"]) == 5
         else:
             assert got is None
+
+
+def test_a_tap_that_saves_nothing_leaves_no_older_file(tmp_path: Path) -> None:
+    """Given up, or unable to write: no file (an older one is gone), no part file, no
+    traceback; and what is not a saved series loads as none."""
+    older = tmp_path / "run.series"
+    older.write_bytes(b"an older flight's")
+    tap = FigureTap()
+    tap.series = None  # gave up
+    assert tap.save(older) is False and not older.exists()
+    assert FigureTap().save(tmp_path / "no" / "such.series") is False
+    assert not list(tmp_path.glob("**/*.part"))
+    for junk in (b"", b"\x80\x05K\x01.", b"not a pickle"):  # empty, an int, garbage
+        older.write_bytes(junk)
+        assert load_figure_series(older) is None
