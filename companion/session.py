@@ -267,7 +267,7 @@ class Session:
         newest: tuple[int, np.ndarray] | None = None
         while True:
             for data in self.plant.recv(max(deadline - time.monotonic(), 0.0)):
-                messages, truncated = parse_datagram(self.codec, data)
+                messages, truncated = parse_datagram(self.codec, data, views=True)
                 self.counters.bad_frames += truncated > 0
                 for m in messages:
                     got = self._handle(m)
@@ -285,8 +285,10 @@ class Session:
                 return None
 
     def _handle(self, m: Any) -> tuple[int, np.ndarray] | None:
-        """One frame from the plant link: recorded as it came, then used if it is the
-        plant's (a state half, the truth for scoring, what the ground station sees)."""
+        """One frame from the plant link (a pymavlink message, or the fast path's
+        :class:`~companion.link.fastpath.FrameView` of one): recorded as it came, then used
+        if it is the plant's (a state half, the truth for scoring, what the ground station
+        sees)."""
         kind = m.get_type()
         self.frames["plant_rx"] += 1
         if self.recorder is not None:

@@ -8,6 +8,7 @@ import time
 import types
 from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
 os.environ["MAVLINK20"] = "1"  # must precede the pymavlink import (SPEC 4)
 
@@ -37,14 +38,17 @@ def new_codec(system: int = SYSTEM, component: int = COMPONENT) -> Codec:
     return codec
 
 
-def parse_datagram(codec: Codec, data: bytes) -> tuple[list[Message], int]:
+def parse_datagram(
+    codec: Codec, data: bytes, views: bool = False
+) -> tuple[list[Any], int]:
     """Decode every frame of one UDP datagram; returns (messages, bytes of a truncated tail).
 
     A partial frame at the end of a datagram is dropped rather than glued to the next.
-    The frames every period carries take :mod:`companion.link.fastpath`; pymavlink
-    parses the rest from the first byte the fast path leaves.
+    The frames every period carries take :mod:`companion.link.fastpath` (with ``views``,
+    as its :class:`~companion.link.fastpath.FrameView` records); pymavlink parses the rest
+    from the first byte the fast path leaves.
     """
-    messages, start = fastpath.parse_frames(codec, data)
+    messages, start = fastpath.parse_frames(codec, data, views)
     if start == len(data):
         return messages, 0
     messages += codec.parse_buffer(data[start:] if start else data) or []

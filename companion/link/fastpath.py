@@ -6,7 +6,13 @@ of :data:`FAST_MESSAGES` whose CRC checks is decoded here with the message class
 ``unpacker``, ``orders`` and ``crc_extra`` into the message object pymavlink's ``decode``
 makes (same fields, ``_msgbuf``, ``_payload``, ``_crc``, header); everything else (a
 signing codec, a signed frame, another message, a bad CRC, junk, a truncated tail) is
-left to pymavlink from that byte on. The command the companion sends every period is
+left to pymavlink from that byte on. With ``views`` the same frames come as
+:class:`FrameView` records instead (a named tuple a frame: the message's fields as
+pymavlink gives them, its source and its bytes, and the methods of a message that the
+companion's loop calls), for the loop: a period's datagram decoded and handled in
+17 us instead of 32 (pymavlink's message and header objects are most of that); replay
+and the ground-station port keep pymavlink's objects. The command the companion sends
+every period is
 packed here too (:func:`servo_frame`: pymavlink's encode and pack build a message object
 and a header object first, 4.8 us; this 1.0 us); other frames are pymavlink's.
 tests/companion/link/test_fastpath.py holds both to pymavlink over random values.
@@ -15,6 +21,7 @@ tests/companion/link/test_fastpath.py holds both to pymavlink over random values
 from __future__ import annotations
 
 import struct
+from collections import namedtuple
 from collections.abc import Sequence
 from typing import Any
 
@@ -36,6 +43,46 @@ FAST_MESSAGES = (
 )
 
 
+class FrameView:
+    """The methods of a pymavlink message that the companion's loop uses, for the named
+    tuples :func:`parse_frames` makes with ``views`` (fields in pymavlink's order, then
+    ``source_system``, ``source_component`` and ``frame``, the frame's bytes)."""
+
+    __slots__ = ()
+    msgname: str
+    source_system: int
+    source_component: int
+    frame: bytes
+
+    def get_type(self) -> str:
+        return self.msgname
+
+    def get_srcSystem(self) -> int:
+        return self.source_system
+
+    def get_srcComponent(self) -> int:
+        return self.source_component
+
+    def get_msgbuf(self) -> bytes:
+        return self.frame
+
+
+_VIEW_EXTRA = ("source_system", "source_component", "frame")
+
+
+def _view_class(msgtype: Any) -> Any:
+    """A :class:`FrameView` named tuple for one message type."""
+    name = "".join(w.title() for w in msgtype.msgname.split("_")) + "View"
+    assert not set(_VIEW_EXTRA) & set(msgtype.fieldnames)
+    fields = namedtuple(name, [*msgtype.fieldnames, *_VIEW_EXTRA])  # type: ignore[misc]
+    return type(name, (fields, FrameView), {"__slots__": (), "msgname": msgtype.msgname})
+
+
+def _text(raw: bytes) -> str:
+    """A char array field as pymavlink's message keeps it (up to its first NUL, ASCII)."""
+    return raw.split(b"\x00", 1)[0].decode("ascii", errors="replace")
+
+
 class _Layout:
     """How ``decode`` turns one message type's payload into constructor arguments."""
 
@@ -53,6 +100,10 @@ class _Layout:
         self.strings = any(c in msgtype.unpacker.format for c in "cs")
         # The fields as unpacked, in order: nothing to sort, gather or terminate.
         self.as_unpacked = self.plain and not self.strings and orders == sorted(orders)
+        self.view = _view_class(msgtype)
+        self.text = [k for k, kind in enumerate(msgtype.fieldtypes) if kind == "char"]
+        length = dict(zip(msgtype.ordered_fieldnames, msgtype.array_lengths, strict=True))
+        assert all(length[msgtype.fieldnames[k]] for k in self.text), "char arrays only"
 
     def arguments(self, t: tuple[Any, ...]) -> Sequence[Any]:
         """``decode``'s handling of sorted fields, arrays and strings."""
@@ -81,9 +132,10 @@ def _crc(covered: bytes, crc_extra: bytes) -> int:
     return int(mavlink.mcrf4xx(crc_extra, mavlink.mcrf4xx(covered, 0xFFFF)))
 
 
-def parse_frames(codec: Any, data: bytes) -> tuple[list[Any], int]:
-    """The leading run of fast frames of ``data`` decoded, and where pymavlink takes over
-    (``len(data)``: nowhere). Never on a codec that checks signatures."""
+def parse_frames(codec: Any, data: bytes, views: bool = False) -> tuple[list[Any], int]:
+    """The leading run of fast frames of ``data`` decoded (as pymavlink's messages, or with
+    ``views`` as :class:`FrameView` records), and where pymavlink takes over (``len(data)``:
+    nowhere). Never on a codec that checks signatures."""
     out: list[Any] = []
     if codec.signing.secret_key is not None:
         return out, 0
@@ -101,8 +153,15 @@ def parse_frames(codec: Any, data: bytes) -> tuple[list[Any], int]:
             fields = layout.unpack_from(data, i + HEADER_LEN)
         else:  # MAVLink 2 trimmed the payload's trailing zeros
             fields = layout.unpack(data[i + HEADER_LEN : end - 2] + bytes(layout.size - mlen))
-        m = layout.msgtype(*layout.arguments(fields))
         _, _, incompat, compat, seq, system, component, _, _ = _HEADER.unpack_from(data, i)
+        if views:
+            args = layout.arguments(fields)
+            if layout.text:
+                args = [_text(a) if k in layout.text else a for k, a in enumerate(args)]
+            out.append(layout.view._make((*args, system, component, data[i:end])))
+            i = end
+            continue
+        m = layout.msgtype(*layout.arguments(fields))
         frame = bytearray(data[i:end])
         m._signed = False
         m._msgbuf = frame

@@ -8,7 +8,6 @@ nothing. The layout is the one place both sides agree on.
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
 from typing import Any
 
 import numpy as np
@@ -133,40 +132,60 @@ CHANNELS: dict[str, tuple[str, str, dict[str, Any] | None, dict[str, str]]] = {
 
 _NO_GAMMA = (math.nan,) * 4  # no Γ̂ in force yet
 
-# The per-period vector, in order: name, length, and where each value comes from. The one
-# table gives both the packing (step_values) and the offsets the views read (LAYOUT).
-_FIELDS: tuple[tuple[str, int, Callable[[StepOutput, np.ndarray], Any]], ...] = (
-    ("t", 1, lambda out, x: (out.t_s,)),
-    ("x", N_STATES, lambda out, x: x),
-    ("ref", 9, lambda out, x: out.reference[:3].ravel()),
-    ("att_ref", 2, lambda out, x: out.x_ref[[ITH, IPH]]),
-    ("w_hat", 4, lambda out, x: out.estimate.w_hat),
-    ("w_std", 4, lambda out, x: out.estimate.w_std),
-    ("nis", 1, lambda out, x: (out.estimate.nis,)),
-    ("gamma", 4, lambda out, x: out.gamma_hat if out.gamma_hat is not None else _NO_GAMMA),
-    ("pwm_nom", 4, lambda out, x: out.terms.pwm_nom),
-    ("pwm_add", 4, lambda out, x: out.pwm_add),
-    ("pwm_cmd", 4, lambda out, x: out.pwm_norm),
-    ("saturated", 4, lambda out, x: out.saturated),
-    ("wrench_ff", 4, lambda out, x: out.terms.wrench_ff),
-    ("wrench_fb", 4, lambda out, x: out.terms.wrench_fb),
-    ("integrator", 4, lambda out, x: out.terms.integrator),
-    ("yaw_shift", 1, lambda out, x: (out.yaw_shift,)),
-    ("thrust_shift", 1, lambda out, x: (out.thrust_shift,)),
+# The per-period vector, in order: name and length (what :func:`step_values` packs, and
+# the offsets the views read: LAYOUT).
+_FIELDS: tuple[tuple[str, int], ...] = (
+    ("t", 1),
+    ("x", N_STATES),
+    ("ref", 9),  # position, velocity, acceleration of the reference
+    ("att_ref", 2),  # theta, phi of (43)
+    ("w_hat", 4),
+    ("w_std", 4),
+    ("nis", 1),
+    ("gamma", 4),
+    ("pwm_nom", 4),
+    ("pwm_add", 4),
+    ("pwm_cmd", 4),
+    ("saturated", 4),
+    ("wrench_ff", 4),
+    ("wrench_fb", 4),
+    ("integrator", 4),
+    ("yaw_shift", 1),
+    ("thrust_shift", 1),
 )
 LAYOUT: dict[str, tuple[int, int]] = {}
 _offset = 0
-for _name, _n, _ in _FIELDS:
+for _name, _n in _FIELDS:
     LAYOUT[_name] = (_offset, _offset + _n)
     _offset += _n
 SIZE = _offset
-_GETTERS = tuple(get for _, _, get in _FIELDS)
 
 
 def step_values(out: StepOutput, x: np.ndarray) -> list[float]:
-    """Pack one period into the flat vector (one ``tolist`` on one array)."""
-    values: list[float] = np.concatenate([get(out, x) for get in _GETTERS]).tolist()
-    return values
+    """Pack one period into the flat vector of :data:`_FIELDS`, as plain floats (one
+    ``tolist`` an array: 2.2 us, where one ``np.concatenate`` of the parts took 5.9)."""
+    est, terms, x_ref = out.estimate, out.terms, out.x_ref
+    gamma = out.gamma_hat if out.gamma_hat is not None else _NO_GAMMA
+    return [
+        float(out.t_s),
+        *x.tolist(),
+        *out.reference[:3].ravel().tolist(),
+        float(x_ref[ITH]),
+        float(x_ref[IPH]),
+        *est.w_hat.tolist(),
+        *est.w_std.tolist(),
+        float(est.nis),
+        *map(float, gamma),
+        *terms.pwm_nom.tolist(),
+        *out.pwm_add.tolist(),
+        *out.pwm_norm.tolist(),
+        *[1.0 if s else 0.0 for s in out.saturated.tolist()],
+        *terms.wrench_ff.tolist(),
+        *terms.wrench_fb.tolist(),
+        *terms.integrator.tolist(),
+        float(out.yaw_shift),
+        float(out.thrust_shift),
+    ]
 
 
 def _get(v: list[float], name: str) -> list[float]:

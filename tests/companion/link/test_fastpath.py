@@ -102,6 +102,56 @@ def test_datagrams_decode_as_pymavlink_decodes_them(seed: int) -> None:
             _assert_same_message(f, s)
 
 
+def _assert_same_view(view: object, slow: object) -> None:
+    """A :class:`fastpath.FrameView` gives what the companion's loop reads of a message."""
+    assert isinstance(view, fastpath.FrameView)
+    for name in slow._fieldnames:  # type: ignore[attr-defined]
+        assert _same(getattr(view, name), getattr(slow, name)), name
+    for method in ("get_type", "get_srcSystem", "get_srcComponent"):
+        assert getattr(view, method)() == getattr(slow, method)(), method
+    assert view.get_msgbuf() == bytes(slow.get_msgbuf())  # type: ignore[attr-defined]
+    assert isinstance(view.get_msgbuf(), bytes)
+    for stamp in ("time_usec", "time_boot_ms"):  # what the session takes a frame's time from
+        assert hasattr(view, stamp) == hasattr(slow, stamp), stamp
+
+
+@pytest.mark.parametrize("seed", RNG_SEEDS)
+def test_datagrams_decode_as_views_of_what_pymavlink_decodes(seed: int) -> None:
+    """The same random datagrams as above, decoded with ``views``: each fast frame a view
+    with pymavlink's fields, source and bytes; the rest pymavlink's own messages."""
+    rng = np.random.default_rng(500 + seed)
+    frames = [_frame(rng, fastpath.FAST_MESSAGES[int(rng.integers(0, 6))]) for _ in range(4)]
+    if seed % 4 == 1:
+        other = new_codec().statustext_encode(4, b"hello").pack(new_codec())
+        frames.insert(int(rng.integers(0, 5)), bytes(other))
+    data = b"".join(frames)
+    if seed % 4 == 2:
+        k = int(rng.integers(0, len(data)))
+        data = data[:k] + bytes([data[k] ^ 0x5A]) + data[k + 1 :]
+    if seed % 4 == 3:
+        data = bytes(rng.integers(0, 256, 3).tolist()) + data[: int(rng.integers(1, len(data)))]
+    got, leftover = parse_datagram(new_codec(), data, views=True)
+    slow, slow_leftover = _slow(data)
+    assert leftover == slow_leftover
+    assert len(got) == len(slow)
+    for g, s in zip(got, slow, strict=True):
+        if isinstance(g, fastpath.FrameView):
+            _assert_same_view(g, s)
+        elif s.get_type() in ("BAD_DATA",) or s.get_type().startswith("UNKNOWN"):  # type: ignore[attr-defined]
+            assert g.get_type() == s.get_type() and g.get_msgbuf() == s.get_msgbuf()  # type: ignore[attr-defined]
+        else:
+            _assert_same_message(g, s)
+
+
+def test_every_fast_message_comes_as_a_view() -> None:
+    rng = np.random.default_rng(8)
+    data = b"".join(_frame(rng, t) for t in fastpath.FAST_MESSAGES)
+    views, start = fastpath.parse_frames(new_codec(), data, views=True)
+    assert start == len(data)
+    assert [v.get_type() for v in views] == [t.msgname for t in fastpath.FAST_MESSAGES]
+    assert all(isinstance(v, fastpath.FrameView) for v in views)
+
+
 def test_the_fast_path_takes_the_periods_frames() -> None:
     rng = np.random.default_rng(7)
     data = b"".join(_frame(rng, t) for t in fastpath.FAST_MESSAGES)

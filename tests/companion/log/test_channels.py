@@ -45,6 +45,7 @@ def test_every_field_lands_at_its_offset() -> None:
     out, x = _distinct_step()
     v = step_values(out, x)
     assert len(v) == SIZE
+    assert all(type(e) is float for e in v)  # what the recorder pickles: plain floats only
 
     def at(name: str) -> list[float]:
         a, b = LAYOUT[name]
