@@ -38,9 +38,7 @@ def new_codec(system: int = SYSTEM, component: int = COMPONENT) -> Codec:
     return codec
 
 
-def parse_datagram(
-    codec: Codec, data: bytes, views: bool = False
-) -> tuple[list[Any], int]:
+def parse_datagram(codec: Codec, data: bytes, views: bool = False) -> tuple[list[Any], int]:
     """Decode every frame of one UDP datagram; returns (messages, bytes of a truncated tail).
 
     A partial frame at the end of a datagram is dropped rather than glued to the next.
