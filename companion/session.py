@@ -234,8 +234,8 @@ class Session:
             got = self._receive(0.25, None, any_state=True)
             if got is not None:
                 return got
-            if self.stop_requested:
-                break
+            if self.stop_requested:  # Ctrl-C before the plant answered: not a link failure
+                raise KeyboardInterrupt
         raise LinkError(f"no state from the plant within {HANDSHAKE_S:.0f} s")
 
     def _await_state(
