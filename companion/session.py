@@ -269,8 +269,9 @@ class Session:
             for data in self.plant.recv(max(deadline - time.monotonic(), 0.0)):
                 messages, truncated = parse_datagram(self.codec, data, views=True)
                 self.counters.bad_frames += truncated > 0
+                log_ns = self.log_ns()  # when the datagram came
                 for m in messages:
-                    got = self._handle(m)
+                    got = self._handle(m, log_ns)
                     if got is not None and (newest is None or got[0] > newest[0]):
                         newest = got
             if newest is not None and (
@@ -284,7 +285,7 @@ class Session:
             if time.monotonic() >= deadline:
                 return None
 
-    def _handle(self, m: Any) -> tuple[int, np.ndarray] | None:
+    def _handle(self, m: Any, log_ns: int) -> tuple[int, np.ndarray] | None:
         """One frame from the plant link (a pymavlink message, or the fast path's
         :class:`~companion.link.fastpath.FrameView` of one): recorded as it came, then used
         if it is the plant's (a state half, the truth for scoring, what the ground station
@@ -292,9 +293,7 @@ class Session:
         kind = m.get_type()
         self.frames["plant_rx"] += 1
         if self.recorder is not None:
-            self.recorder.raw(
-                "plant_rx", m.get_msgbuf(), self.log_ns(), _publish_ns(m, self.log_ns())
-            )
+            self.recorder.raw("plant_rx", m.get_msgbuf(), log_ns, _publish_ns(m, log_ns))
         if kind == "BAD_DATA" and "signature" in getattr(m, "reason", ""):
             self.counters.bad_signature += 1
             return None
@@ -305,13 +304,13 @@ class Session:
             self.counters.foreign += 1  # only the plant speaks on this link
             return None
         if kind == "NAMED_VALUE_FLOAT":
-            self._truth(m)
+            self._truth(m, log_ns)
             return None
         if self.gcs is not None and kind == "STATUSTEXT":
             self.gcs.forward(m)  # the plant's own messages (link loss, injected failures)
         return self.assembler.offer(m)
 
-    def _truth(self, m: Any) -> None:
+    def _truth(self, m: Any, log_ns: int) -> None:
         """The plant's ground truth (``W_TRUEn``): for scoring and the log, never the control."""
         self.metrics.truth(m.time_boot_ms / 1000.0, m.name, m.value)
         if (
@@ -323,7 +322,7 @@ class Session:
             self.recorder.json(
                 "truth_fault",
                 {"t_s": m.time_boot_ms / 1000.0, "motor": int(m.name[6:]), "w": m.value},
-                self.log_ns(),
+                log_ns,
                 m.time_boot_ms * 1_000_000,
             )
 

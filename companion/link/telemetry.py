@@ -51,7 +51,7 @@ class StateAssembler:
             if (kind == "ATTITUDE")
             else (msg.x, msg.y, msg.z, msg.vx, msg.vy, msg.vz)
         )
-        if not all(math.isfinite(v) for v in fields):
+        if not all(map(math.isfinite, fields)):
             self.rejected += 1
             return None
         t_ms = msg.time_boot_ms

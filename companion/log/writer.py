@@ -106,15 +106,10 @@ class Recorder:
         """Where the next record would go in this period's batch."""
         return len(self._batch)
 
-    @contextlib.contextmanager
-    def insert_at(self, mark: int) -> Iterator[None]:
+    def insert_at(self, mark: int) -> _InsertAt:
         """Records made inside go in the batch at ``mark``, ahead of later ones (a period's
         numbers, recorded after its command was sent, go before the command in the log)."""
-        start = len(self._batch)
-        yield
-        made = self._batch[start:]
-        del self._batch[start:]
-        self._batch[mark:mark] = made
+        return _InsertAt(self, mark)
 
     def end_step(self, force: bool = False) -> None:
         """End a period; every :data:`BATCH_PERIODS` periods send the batch, never blocking
@@ -151,6 +146,25 @@ class Recorder:
         # No timeout: the command leaves without the interpreter's teardown (which would
         # have joined the writer), and a log is only complete once the writer is done.
         self._proc.join()
+
+
+class _InsertAt:
+    """:meth:`Recorder.insert_at`'s context (a class: 0.55 us a period, where a generator's
+    context manager took 1.1)."""
+
+    __slots__ = ("mark", "rec", "start")
+
+    def __init__(self, rec: Recorder, mark: int) -> None:
+        self.rec, self.mark, self.start = rec, mark, 0
+
+    def __enter__(self) -> None:
+        self.start = len(self.rec._batch)
+
+    def __exit__(self, *exc: object) -> None:
+        batch = self.rec._batch
+        made = batch[self.start :]
+        del batch[self.start :]
+        batch[self.mark : self.mark] = made
 
 
 def _check_series_path(series: Path, log: Path) -> None:
