@@ -84,10 +84,11 @@ class Session:
         self._last_heartbeat = -HEARTBEAT_S
         self._t_ms = 0
         self._step_ms = round(sc.model.control_period_s * 1000)  # one lockstep answer each
+        self._heartbeat_steps = round(HEARTBEAT_S / sc.model.control_period_s)
         self.frames = {"plant_rx": 0, "plant_tx": 0}
         self.last_summary: dict[str, Any] | None = None
         # state in hand -> command sent, per period: a histogram, so that memory stays flat
-        self._latency_us = np.zeros(LATENCY_BINS_US, dtype=np.int64)
+        self._latency_us = [0] * LATENCY_BINS_US
         self.plant_restarts = 0
 
     # ---- the loop ----------------------------------------------------------------------
@@ -147,7 +148,7 @@ class Session:
                 "interrupted": self.stop_requested,
                 "plant_restarts": self.plant_restarts,
                 "recorder_dropped": self.recorder.dropped if self.recorder else 0,
-                **_latency_fields(self._latency_us),
+                **_latency_fields(np.array(self._latency_us)),
             }
         )
         return summary
@@ -196,16 +197,14 @@ class Session:
 
     def _plant_heartbeat(self, step: int) -> bool:
         """The plant's heartbeat, when due; whether it went out (the port's follows it)."""
-        now = time.monotonic()
-        # Lockstep: a heartbeat every simulated second, so a run's frames do not depend on
-        # its speed; real time: every wall second.
-        due = (
-            step % round(HEARTBEAT_S / self.core.params.control_period_s) == 0
-            if (self.lockstep)
-            else now - self._last_heartbeat >= HEARTBEAT_S
-        )
+        if self.lockstep:  # every simulated second: a run's frames do not depend on its speed
+            due = step % self._heartbeat_steps == 0
+        else:  # every wall second
+            now = time.monotonic()
+            due = now - self._last_heartbeat >= HEARTBEAT_S
+            if due:
+                self._last_heartbeat = now
         if due:
-            self._last_heartbeat = now
             self._send_plant(self._heartbeat())
         return due
 

@@ -234,8 +234,14 @@ class FaultEstimator:
         """What a prepared gain was made from: the filter, and the values (not only the
         arrays: one changed in place must not pass) of its mean and covariance, the last
         sample and the thrust of the PWM sent."""
-        arrays = (self.ukf.x, self.ukf.P, self._prev_x, self._thrust_mean)
-        return (self.ukf, *(None if a is None else a.tobytes() for a in arrays))
+        prev, thrust = self._prev_x, self._thrust_mean
+        return (
+            self.ukf,
+            self.ukf.x.tobytes(),
+            self.ukf.P.tobytes(),
+            None if prev is None else prev.tobytes(),
+            None if thrust is None else thrust.tobytes(),
+        )
 
     def _update(self, x: np.ndarray, prev_x: np.ndarray, thrust: np.ndarray) -> None:
         """Predict and update, or correct with the gain prepared from the same inputs."""

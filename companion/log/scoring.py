@@ -27,9 +27,8 @@ class Metrics:
     dt_s: float
     pwm_max_norm: float
     steps: int = 0
-    # Per motor, as plain floats (four values a period: numpy's per-call cost was the whole).
-    peak_pwm: list[float] = field(default_factory=lambda: [0.0] * 4)
-    saturated_s: list[float] = field(default_factory=lambda: [0.0] * 4)
+    peak_pwm: np.ndarray = field(default_factory=lambda: np.zeros(4))
+    saturated_s: np.ndarray = field(default_factory=lambda: np.zeros(4))
     sq_err_sum: float = 0.0
     sq_err_n: int = 0
     peak_pitch_rad: float = 0.0
@@ -38,7 +37,7 @@ class Metrics:
     final_errors: list[tuple[float, float]] = field(default_factory=list)
     fault_true: list[dict[str, Any]] = field(default_factory=list)
     t_r_s: float | None = None  # the first period with the compensation in force
-    saturated_after_tr_s: list[float] = field(default_factory=lambda: [0.0] * 4)
+    saturated_after_tr_s: np.ndarray = field(default_factory=lambda: np.zeros(4))
     crashed: bool = False  # the crash rule fired (SPEC 4)
     yaw_given_up_s: float = 0.0  # the yaw-last allocation shifted the commands (SPEC 3.5)
     thrust_given_up_s: float = 0.0  # ... and lowered all four: thrust given up
@@ -48,16 +47,13 @@ class Metrics:
     def add(self, out: StepOutput, x: np.ndarray, goal_xyz: np.ndarray) -> None:
         self.steps += 1
         self.crashed = self.crashed or any(e.kind is EventKind.CRASH for e in out.events)
-        pwm, dt = out.pwm_norm.tolist(), self.dt_s
-        self.peak_pwm = [max(peak, u) for peak, u in zip(self.peak_pwm, pwm, strict=True)]
-        at_limit = [  # clipped or not
-            s or u >= self.pwm_max_norm for s, u in zip(out.saturated.tolist(), pwm, strict=True)
-        ]
-        self.saturated_s = _count(self.saturated_s, at_limit, dt)
+        self.peak_pwm = np.maximum(self.peak_pwm, out.pwm_norm)
+        at_limit = out.saturated | (out.pwm_norm >= self.pwm_max_norm)  # clipped or not
+        self.saturated_s += self.dt_s * at_limit
         if out.gamma_hat is not None and self.t_r_s is None:
             self.t_r_s = out.t_s
         if self.t_r_s is not None:
-            self.saturated_after_tr_s = _count(self.saturated_after_tr_s, at_limit, dt)
+            self.saturated_after_tr_s += self.dt_s * at_limit
         self.yaw_given_up_s += self.dt_s * (out.yaw_shift != 0.0)
         self.thrust_given_up_s += self.dt_s * (out.thrust_shift != 0.0)
         self.peak_yaw_rad = max(self.peak_yaw_rad, abs(float(x[IPS])))
@@ -119,11 +115,6 @@ class Metrics:
             "thrust_given_up_s": round(self.thrust_given_up_s, 6),
             "peak_yaw_deg": math.degrees(self.peak_yaw_rad),
         }
-
-
-def _count(seconds: list[float], hit: list[bool], dt_s: float) -> list[float]:
-    """``seconds + dt_s * hit``, each motor's time at its limit one period on."""
-    return [s + dt_s if h else s for s, h in zip(seconds, hit, strict=True)]
 
 
 def _norm(v: np.ndarray) -> float:

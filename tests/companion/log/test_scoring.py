@@ -1,4 +1,4 @@
-"""The score's distances (companion/log/scoring.py): numpy's norm, bit for bit."""
+"""The score (companion/log/scoring.py): its distances numpy's norm, its per-motor sums."""
 
 import struct
 from types import SimpleNamespace
@@ -20,9 +20,8 @@ def test_the_distance_is_numpys_norm_bit_for_bit(v: np.ndarray) -> None:
 
 
 def test_the_per_motor_times_and_peaks_are_numpys_element_by_element() -> None:
-    """Plain floats a period, the same sums as numpy's arrays: ``np.maximum`` for the
-    peaks, ``+= dt * (clipped | at the limit)`` for the times at the limit (all of them,
-    and from t_r on)."""
+    """Per motor, the peak PWM and the time at the limit (clipped, or commanded at it; all
+    of it, and from t_r on: the first period with a Γ̂ in force), bit for bit."""
     rng = np.random.default_rng(4)
     dt, top = 0.005, 0.05
     m = Metrics(start_at_s=1.0, dt_s=dt, pwm_max_norm=top)
