@@ -14,6 +14,7 @@ bandwidth omega driven by ``K * gamma_i * u_i`` (SPEC 2.1).
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from math import cos, sin
 from typing import NamedTuple
 
@@ -62,7 +63,7 @@ def wrench(params: VehicleParams, f1: float, f2: float, f3: float, f4: float) ->
 
 
 def derivative(
-    s: tuple[float, ...], pwm_norm: Quad, gamma: Quad, params: VehicleParams
+    s: Sequence[float], pwm_norm: Quad, gamma: Quad, params: VehicleParams
 ) -> tuple[float, ...]:
     """Time derivative of the state under (36), (37) and the motor lag.
 
@@ -102,19 +103,17 @@ def rk4_step(
     s: PlantState, pwm_norm: Quad, gamma: Quad, params: VehicleParams, dt_s: float
 ) -> PlantState:
     """One classical fourth-order Runge-Kutta step of length ``dt_s`` (zero-order-hold input)."""
-    h2 = 0.5 * dt_s
+    h2 = 0.5 * dt_s  # (list comprehensions: 2 us a step less than tuples of generators)
     k1 = derivative(s, pwm_norm, gamma, params)
-    k2 = derivative(tuple(a + h2 * b for a, b in zip(s, k1, strict=True)), pwm_norm, gamma, params)
-    k3 = derivative(tuple(a + h2 * b for a, b in zip(s, k2, strict=True)), pwm_norm, gamma, params)
-    k4 = derivative(
-        tuple(a + dt_s * b for a, b in zip(s, k3, strict=True)), pwm_norm, gamma, params
-    )
+    k2 = derivative([a + h2 * b for a, b in zip(s, k1, strict=True)], pwm_norm, gamma, params)
+    k3 = derivative([a + h2 * b for a, b in zip(s, k2, strict=True)], pwm_norm, gamma, params)
+    k4 = derivative([a + dt_s * b for a, b in zip(s, k3, strict=True)], pwm_norm, gamma, params)
     h6 = dt_s / 6.0
-    return PlantState(
-        *(
+    return PlantState._make(
+        [
             a + h6 * (b1 + 2.0 * b2 + 2.0 * b3 + b4)
             for a, b1, b2, b3, b4 in zip(s, k1, k2, k3, k4, strict=True)
-        )
+        ]
     )
 
 
