@@ -8,7 +8,7 @@ import time
 import types
 from collections.abc import Callable
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal, overload
 
 os.environ["MAVLINK20"] = "1"  # must precede the pymavlink import (SPEC 4)
 
@@ -36,6 +36,16 @@ def new_codec(system: int = SYSTEM, component: int = COMPONENT) -> Codec:
     codec = Codec(None, srcSystem=system, srcComponent=component)
     codec.robust_parsing = True
     return codec
+
+
+@overload
+def parse_datagram(
+    codec: Codec, data: bytes, views: Literal[False] = False
+) -> tuple[list[Message], int]: ...
+
+
+@overload
+def parse_datagram(codec: Codec, data: bytes, views: Literal[True]) -> tuple[list[Any], int]: ...
 
 
 def parse_datagram(codec: Codec, data: bytes, views: bool = False) -> tuple[list[Any], int]:

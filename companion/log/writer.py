@@ -160,7 +160,9 @@ class _InsertAt:
     def __enter__(self) -> None:
         self.start = len(self.rec._batch)
 
-    def __exit__(self, *exc: object) -> None:
+    def __exit__(self, exc_type: object, *exc: object) -> None:
+        if exc_type is not None:  # as the generator it replaced: nothing moves on an error
+            return
         batch = self.rec._batch
         made = batch[self.start :]
         del batch[self.start :]

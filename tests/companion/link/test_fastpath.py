@@ -26,8 +26,9 @@ def _random_fields(rng: np.random.Generator, msgtype: type) -> list[object]:
     out: list[object] = []
     for name, kind in zip(t.fieldnames, t.fieldtypes, strict=True):  # type: ignore[attr-defined]
         n = t.array_lengths[t.ordered_fieldnames.index(name)]  # type: ignore[attr-defined]
-        if kind == "char":
-            out.append(bytes(rng.integers(32, 127, int(rng.integers(0, n + 1))).tolist()))
+        if kind == "char":  # printable text, or any bytes (NULs, high bytes, UTF-8)
+            low, high = (32, 127) if rng.random() < 0.5 else (0, 256)
+            out.append(bytes(rng.integers(low, high, int(rng.integers(0, n + 1))).tolist()))
             continue
         values = [_one(rng, kind) for _ in range(max(n, 1))]
         out.append(values if n else values[0])
