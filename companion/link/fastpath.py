@@ -10,7 +10,7 @@ left to pymavlink from that byte on. With ``views`` the same frames come as
 :class:`FrameView` records instead (a named tuple a frame: the message's fields as
 pymavlink gives them, its source and its bytes, and the methods of a message that the
 companion's loop calls), for the loop: a period's datagram decoded and handled in
-17 us instead of 32 (pymavlink's message and header objects are most of that); replay
+16 us instead of 32 (pymavlink's message and header objects were most of that); replay
 and the ground-station port keep pymavlink's objects. The command the companion sends
 every period is
 packed here too (:func:`servo_frame`: pymavlink's encode and pack build a message object
