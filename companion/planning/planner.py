@@ -9,6 +9,7 @@ extrema of the expected PWM and angle polynomials and a search on t_f.
 from __future__ import annotations
 
 from dataclasses import dataclass, replace
+from math import factorial
 
 import numpy as np
 
@@ -24,6 +25,7 @@ from companion.planning.quadrotor import (
     expected_signals,
     pair_bounds,
     signal_rows,
+    stacked_rows,
 )
 from companion.planning.search import smallest_feasible
 from companion.planning.trajectory import Trajectory, rest_to_rest_trajectory
@@ -189,12 +191,12 @@ def plan_from_state(
     final[0] = goal_xyz
     if widen:
         limits = widen_angles(p, limits, initial)
-    _check_start(p, limits, initial)
+    bounds = _Bounds(p, limits)
+    _check_start(p, limits, initial, bounds)
 
     def coeffs(t: float) -> np.ndarray:
         return boundary_coeffs(initial, final, t)
 
-    bounds = _Bounds(p, limits)
     last: dict[float, tuple[np.ndarray, Extrema | None, int, float]] = {}  # by t
 
     def g(t: float, sign_only: bool = False) -> float:
@@ -238,18 +240,16 @@ def widen_angles(p: ModelParams, limits: Limits, initial: np.ndarray) -> Limits:
     )
 
 
-def _check_start(p: ModelParams, limits: Limits, initial: np.ndarray) -> None:
+def _check_start(p: ModelParams, limits: Limits, initial: np.ndarray, bounds: _Bounds) -> None:
     """Refuse a start state whose expected PWM or angles already exceed the bounds that
-    hold from the first instant (those without a grace)."""
+    hold from the first instant (those without a grace; ``bounds`` are ``limits``')."""
     trivial = np.zeros((N_BC + 5, 3))
     for k in range(N_BC):  # a polynomial in t whose derivatives at 0 are the start's
-        trivial[k] = initial[k] / float(np.prod(np.arange(1, k + 1)))
+        trivial[k] = initial[k] / float(factorial(k))
     sig = expected_signals(p, trivial, 1.0, limits.tilt)
     pwm0, th0, ph0 = sig.pwm[:, 0], abs(sig.theta[0]), abs(sig.phi[0])
     if limits.pwm_grace_s <= 0.0:
-        no_grace = replace(limits, grace_s=0.0)
-        start = signal_rows(p, trivial, 1.0, no_grace)[:, 0]  # every bound's row at the start
-        bounds = _Bounds(p, limits)
+        start = stacked_rows(sig, limits.yaw_free)[:, 0]  # every bound's row at the start
         excess = bounds.SIGN * start[bounds.ROW] - bounds.bound
         hi, lo = limits.pwm_hi(p), limits.pwm_lo(p)
         outside = [i for i in range(4) if pwm0[i] > hi[i] or pwm0[i] < lo[i]]

@@ -328,14 +328,20 @@ def signal_rows(
     """Expected PWM 1-4, theta and phi (and with ``yaw_free`` the :data:`YAW_PAIRS`) as
     rows of polynomials over the part of the plan each bound applies to: ``tau`` in
     [tau0, 1] (:func:`row_graces`) re-expressed on [0, 1]."""
-    sig = expected_signals(p, coeffs, duration_s, limits.tilt)
-    rows = np.vstack([sig.pwm, sig.theta, sig.phi])
-    if limits.yaw_free:  # rows 6-11: the yaw pairs' sums and differences
-        rows = np.vstack([rows, pair_rows(sig.pwm)])
+    rows = stacked_rows(expected_signals(p, coeffs, duration_s, limits.tilt), limits.yaw_free)
     tau0 = row_graces(limits, duration_s, rows.shape[0])
     for t0 in sorted(set(tau0[tau0 > 0.0].tolist())):
         late = tau0 == t0
         rows[late] = rows[late] @ affine_map(rows.shape[1], t0)
+    return rows
+
+
+def stacked_rows(sig: Signals, yaw_free: bool) -> np.ndarray:
+    """Expected PWM 1-4, theta and phi (and with ``yaw_free`` the :data:`YAW_PAIRS`) as one
+    array of rows, over the whole plan."""
+    rows = np.vstack([sig.pwm, sig.theta, sig.phi])
+    if yaw_free:  # rows 6-11: the yaw pairs' sums and differences
+        rows = np.vstack([rows, pair_rows(sig.pwm)])
     return rows
 
 
