@@ -234,5 +234,6 @@ def test_a_start_that_fits_only_with_the_shift_is_not_refused() -> None:
     d0[0] = (0.0, 0.0, 0.5)
     d0[2, 0] = P.gravity_mps2 * radians(20)
     with pytest.raises(InfeasibleError, match="motor 2"):
-        _check_start(P, limits, d0)
-    _check_start(P, replace(limits, yaw_shift_max=0.002), d0)
+        _check_start(P, limits, d0, _Bounds(P, limits))
+    shifted = replace(limits, yaw_shift_max=0.002)
+    _check_start(P, shifted, d0, _Bounds(P, shifted))
