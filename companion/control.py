@@ -137,13 +137,6 @@ class LqrController:
             self.xi = self.xi + step
 
 
-def saturate(pwm: np.ndarray, pwm_max: float) -> tuple[np.ndarray, np.ndarray]:
-    """Clip to [0, pwm_max]; returns the clipped PWM and which motors were clipped.
-    (Plain floats: for four values numpy's per-call cost is the whole; clipping is exact.)"""
-    clipped = np.array([min(max(u, 0.0), pwm_max) for u in np.asarray(pwm, float).tolist()])
-    return clipped, clipped != pwm
-
-
 @dataclass(frozen=True)
 class FeedbackForecast:
     """The feedback the law will still add from now on, if the loop behaves as designed.

@@ -21,7 +21,6 @@ from companion.control import (
     LqrGains,
     design,
     forecast_feedback,
-    saturate,
 )
 from companion.decision import Decision, Segment, Situation, damped_stop, decide
 from companion.errors import InfeasibleError, UnflyableStartError
@@ -34,7 +33,7 @@ from companion.mission import Mission
 from companion.model import ModelParams
 from companion.planning.certificate import Certificate
 from companion.planning.quadrotor import Limits, feedforward_wrench, mixer, reference_state
-from companion.pwm import pwm_norm_to_us, us_to_norm
+from companion.pwm import sent
 from companion.recovery import Recovery
 from companion.replan_config import AllocationKind
 from companion.requests import GoTo, Land, Request, SetParam, StartRoute, Terminate, UploadRoute
@@ -212,7 +211,7 @@ class CompanionCore:
         pwm_cmd = terms.pwm_nom
         yaw_shift = thrust_shift = 0.0
         if self.gamma_hat is not None:
-            pwm_nom = terms.pwm_nom
+            pwm_nom, gamma = terms.pwm_nom, np.asarray(self.gamma_hat)
             if self._yaw_last and not self.motors_stopped:  # beyond the paper: yaw first
                 window = shift_window(
                     float(x[IPS]),
@@ -225,13 +224,13 @@ class CompanionCore:
                     self._spinning_stop = False
                 if self._recovery is not None or self._spinning_stop:
                     window = (-math.inf, math.inf)  # yaw given up as it must be
-                alloc = allocate(pwm_nom, np.asarray(self.gamma_hat), self._ceiling, *window)
+                alloc = allocate(pwm_nom, gamma, self._ceiling, *window)
                 pwm_nom, yaw_shift, thrust_shift = (
                     alloc.pwm_nom,
                     alloc.yaw_shift,
                     alloc.thrust_shift,
                 )
-            pwm_cmd = pwm_nom / np.asarray(self.gamma_hat)  # (33)-(34): u_i = u_nom,i / γ̂_i
+            pwm_cmd = pwm_nom / gamma  # (33)-(34): u_i = u_nom,i / γ̂_i
         if self.mission.landing and self.cut is None and self._landed(t_s, x):
             self.cut = "landed"
             events.append(Event(t_s, EventKind.LANDED, "landed: motors stopped"))
@@ -240,11 +239,9 @@ class CompanionCore:
             events.append(Event(t_s, EventKind.CRASH, f"crash: motors cut ({crash})"))
         if self.motors_stopped:
             pwm_cmd = np.zeros(4)  # lost control (never spin up a vehicle on its back), or asked
-        pwm, clipped = saturate(pwm_cmd, p.pwm_max_norm)
-        pwm_us = pwm_norm_to_us(pwm, p.pwm_max_norm)
-        pwm = us_to_norm(pwm_us, p.pwm_max_norm)  # on the 1 us grid, as the plant applies it
+        pwm, pwm_us, clipped, any_clipped = sent(pwm_cmd, p.pwm_max_norm)  # as the plant has it
         self._last_pwm = pwm
-        hold = bool(clipped.any()) or self.motors_stopped  # anti-windup, or stopped
+        hold = any_clipped or self.motors_stopped  # anti-windup, or stopped
         dt_int = min(max(dt, 0.0), MAX_INTEGRATION_STEP_S)
         self._unsettled = _Unsettled(
             pwm,

@@ -153,6 +153,26 @@ def _random_walk(sigmas: np.ndarray, dt: float) -> np.ndarray:
     return sigmas  # (52): w' = 0 + v
 
 
+class Covariance(NamedTuple):
+    """An update's covariance as the estimator keeps it (symmetrised), whether it is
+    finite and the standard deviations it reports: none of it needs the sample, so for a
+    prepared gain it is computed ahead with it."""
+
+    P: np.ndarray
+    finite: bool
+    std: np.ndarray
+
+
+def conditioned(P: np.ndarray) -> Covariance:
+    """``P`` kept symmetric, its finiteness and the square roots of its diagonal."""
+    P = 0.5 * (P + P.T)
+    return Covariance(P, bool(np.isfinite(P).all()), _std(P))
+
+
+def _std(P: np.ndarray) -> np.ndarray:
+    return np.sqrt(np.maximum(P.diagonal(), 0.0))
+
+
 @dataclass(frozen=True)
 class Estimate:
     w_hat: np.ndarray  # (4,)
@@ -176,8 +196,10 @@ class FaultEstimator:
         self._last_pwm: np.ndarray | None = None
         self.resets = 0
         self.gaps = 0  # samples that did not follow the previous one by one period
-        # The next update's gain computed ahead (prepare), with the inputs it was made from.
-        self._prepared: tuple[tuple[object, ...], Gain | Exception] | None = None
+        # The next update's gain and covariance computed ahead (prepare), with the inputs
+        # they were made from.
+        self._prepared: tuple[tuple[object, ...], tuple[Gain, Covariance] | Exception] | None
+        self._prepared = None
 
     def _new_filter(self) -> RandomWalkUKF | UnscentedKalmanFilter:
         """The filter: :class:`RandomWalkUKF`, or filterpy's own (the reference)."""
@@ -215,20 +237,22 @@ class FaultEstimator:
     def prepare(self) -> None:
         """Compute the next update's gain now (:meth:`RandomWalkUKF.predicted`): it needs the
         last sample and the PWM sent, not the next sample, so the companion does it while
-        the plant steps. :meth:`step` uses it if nothing it was made from has changed
-        (else it computes the update in full, with the same result); an error it met is
-        raised there, where the update would have met it."""
+        the plant steps, and the covariance after it (:func:`conditioned`). :meth:`step`
+        uses them if nothing they were made from has changed (else it computes the update
+        in full, with the same result); an error met here is raised there, where the
+        update would have met it."""
         self._prepared = None
         if not isinstance(self.ukf, RandomWalkUKF) or self._prev_x is None:
             return
         if self._thrust_mean is None:
             return
-        gain: Gain | Exception
+        ahead: tuple[Gain, Covariance] | Exception
         try:
             gain = self.ukf.predicted(x=self._prev_x, thrust=self._thrust_mean)
+            ahead = (gain, conditioned(gain.P))
         except (np.linalg.LinAlgError, FloatingPointError, ValueError, RuntimeWarning) as exc:
-            gain = exc
-        self._prepared = (self._inputs(), gain)
+            ahead = exc
+        self._prepared = (self._inputs(), ahead)
 
     def _inputs(self) -> tuple[object, ...]:
         """What a prepared gain was made from: the filter, and the values (not only the
@@ -243,17 +267,20 @@ class FaultEstimator:
             None if thrust is None else thrust.tobytes(),
         )
 
-    def _update(self, x: np.ndarray, prev_x: np.ndarray, thrust: np.ndarray) -> None:
-        """Predict and update, or correct with the gain prepared from the same inputs."""
+    def _update(self, x: np.ndarray, prev_x: np.ndarray, thrust: np.ndarray) -> Covariance:
+        """Predict and update, or correct with the gain prepared from the same inputs;
+        returns the covariance to keep (:func:`conditioned`)."""
         prepared, self._prepared = self._prepared, None
         if prepared is not None and prepared[0] == self._inputs():
             if isinstance(prepared[1], Exception):
                 raise prepared[1]
             assert isinstance(self.ukf, RandomWalkUKF)
-            self.ukf.correct(prepared[1], observation(x))
-            return
+            gain, cov = prepared[1]
+            self.ukf.correct(gain, observation(x))
+            return cov
         self.ukf.predict()
         self.ukf.update(observation(x), x=prev_x, thrust=thrust)
+        return conditioned(self.ukf.P)
 
     def step(self, x: np.ndarray, gap_s: float | None = None) -> Estimate:
         """Predict and update with the state measured now; the model ran from the last one.
@@ -274,35 +301,36 @@ class FaultEstimator:
             self._prev_x = np.array(x, copy=True)
             self._thrust_mean = None  # the next update waits for a period's own prediction
             return self._estimate(None)
+        std = None
         if self._prev_x is not None and self._thrust_mean is not None:
             try:
-                self._update(x, self._prev_x, self._thrust_mean)
-                self._condition()
+                cov = self._update(x, self._prev_x, self._thrust_mean)
+                self._condition(cov)
+                std = cov.std
             except (np.linalg.LinAlgError, FloatingPointError, ValueError, RuntimeWarning) as exc:
                 reset = f"{type(exc).__name__}: {exc}"[:120]
-            if reset is None and not (
-                np.isfinite(self.ukf.x).all() and np.isfinite(self.ukf.P).all()
-            ):
+            if reset is None and not (np.isfinite(self.ukf.x).all() and cov.finite):
                 reset = "non-finite estimate"
             if reset is not None:
                 self.resets += 1
                 self.ukf = self._new_filter()
+                std = None
         self._prev_x = np.array(x, copy=True)
-        return self._estimate(reset)
+        return self._estimate(reset, std)
 
-    def _estimate(self, reset: str | None) -> Estimate:
+    def _estimate(self, reset: str | None, std: np.ndarray | None = None) -> Estimate:
+        """The estimate now; ``std`` the filter's standard deviations if known already."""
         y = getattr(self.ukf, "y", None)
         S = getattr(self.ukf, "SI", None)
         nis = float(y @ S @ y) if y is not None and S is not None and reset is None else 0.0
-        return Estimate(
-            self.ukf.x.copy(), np.sqrt(np.maximum(self.ukf.P.diagonal(), 0.0)), nis, reset
-        )
+        return Estimate(self.ukf.x.copy(), _std(self.ukf.P) if std is None else std, nis, reset)
 
-    def _condition(self) -> None:
-        """Keep w in its physical range [0, 1] (projection of the mean) and P symmetric.
+    def _condition(self, cov: Covariance) -> None:
+        """Keep w in its physical range [0, 1] (projection of the mean) and P symmetric
+        (``cov``, :func:`conditioned`).
 
         Positive definiteness is checked by the Cholesky factorisation that draws the next
         sigma points: a failure there raises ``LinAlgError``, which resets the filter.
         """
         self.ukf.x = np.minimum(np.maximum(self.ukf.x, 0.0), 1.0)
-        self.ukf.P = 0.5 * (self.ukf.P + self.ukf.P.T)
+        self.ukf.P = cov.P
