@@ -27,7 +27,7 @@ GOAL = np.array([-1.5, 0.0, 0.5])
 
 def samples() -> dict[str, list[float]]:
     """Per-call times [us]: t_f by the closed form and numerically, and the two planners
-    with their certificates (rest to rest; from 50 moving starts)."""
+    with their certificates (rest to rest; from 4100 moving starts, none repeated)."""
     delta = GOAL - np.array([0.0, 0.0, 0.5])
     out = {
         "closed": sample_us(
@@ -41,8 +41,8 @@ def samples() -> dict[str, list[float]]:
         ),
     }
     rng = np.random.default_rng(1)
-    starts = []
-    for _ in range(50):
+    starts = []  # every one new: the planner's memo (planning/memo.py) never helps here
+    for _ in range(4100):
         d = np.zeros((5, 3))
         d[0] = [-0.5 + 0.2 * rng.standard_normal(), 0.0, 0.5]
         d[1, 0] = -0.6 + 0.1 * rng.standard_normal()
@@ -50,7 +50,7 @@ def samples() -> dict[str, list[float]]:
         d[3, 0] = 0.5 * rng.standard_normal()
         d[4, 0] = rng.standard_normal()
         starts.append(d)
-    it = iter(starts * 100)
+    it = iter(starts)
     out["from_state"] = sample_us(
         lambda: plan_from_state(P, 0.0, next(it), GOAL, LIMITS), 4000, warmup=100
     )

@@ -25,6 +25,7 @@ import numpy as np
 from companion.control import FeedbackForecast
 from companion.errors import InfeasibleError, UnflyableStartError
 from companion.model import ModelParams
+from companion.planning import memo
 from companion.planning.certificate import Certificate, FeedbackCheck, certify
 from companion.planning.extrema import affine_map
 from companion.planning.planner import Plan, plan_from_state, plan_rest_to_rest
@@ -146,6 +147,7 @@ def holds(cert: Certificate) -> bool:
     return min(cert.margins.values()) >= 0.0
 
 
+@memo.remembering()  # its rounds probe the same durations: each computed once
 def decide(
     p: ModelParams,
     cfg: ReplanConfig,

@@ -18,6 +18,7 @@ import numpy as np
 from numpy.polynomial import polynomial as P
 
 from companion.linalg import eigenvalues
+from companion.planning import memo
 
 ROOT_IMAG_TOL = 1e-9
 ZERO_COEFF_REL = 1e-13
@@ -32,9 +33,31 @@ class Extrema(NamedTuple):
     max_tau: np.ndarray
 
 
+MEMO_MIN_COEFFS = 16  # rows this long or longer are kept in a decision (roots ~0.3 ms)
+
+
 def extrema(coeffs: np.ndarray) -> Extrema:
-    """Extrema of each row of ``coeffs`` (shape (k, degree+1), lowest power first)."""
+    """Extrema of each row of ``coeffs`` (shape (k, degree+1), lowest power first).
+
+    A row's extrema depend on that row alone (the batch only shares the eigenvalue
+    call), so in a decision those of long rows are kept by the row's bytes
+    (:func:`~companion.planning.memo.remembering`) and a row met again costs no roots."""
     c = np.atleast_2d(np.asarray(coeffs, dtype=float))
+    kept = memo.active()
+    if kept is None or c.shape[1] < MEMO_MIN_COEFFS:
+        return _extrema(c)
+    keys = [row.tobytes() for row in c]
+    found = [kept.get("extrema", key) for key in keys]
+    missing = [i for i, f in enumerate(found) if f is None]
+    if missing:
+        new = _extrema(c[missing])
+        for j, i in enumerate(missing):
+            found[i] = (new.min_value[j], new.min_tau[j], new.max_value[j], new.max_tau[j])
+            kept.put("extrema", keys[i], found[i])
+    return Extrema(*(np.array(column) for column in zip(*found, strict=True)))
+
+
+def _extrema(c: np.ndarray) -> Extrema:
     k, n = c.shape
     m = n - 2  # degree of the derivatives
     if m < 1:

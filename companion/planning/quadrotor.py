@@ -15,6 +15,7 @@ from numpy.polynomial import polynomial as P
 
 from companion.errors import InfeasibleError
 from companion.model import ModelParams
+from companion.planning import memo
 from companion.planning.extrema import affine_map
 from companion.planning.flat_lti import FlatLTI
 from companion.planning.profile import A1_COEFFS, derivative_factors
@@ -327,12 +328,32 @@ def signal_rows(
 ) -> np.ndarray:
     """Expected PWM 1-4, theta and phi (and with ``yaw_free`` the :data:`YAW_PAIRS`) as
     rows of polynomials over the part of the plan each bound applies to: ``tau`` in
-    [tau0, 1] (:func:`row_graces`) re-expressed on [0, 1]."""
+    [tau0, 1] (:func:`row_graces`) re-expressed on [0, 1]. Read-only: in a decision they
+    are kept for the same trajectory, duration and the parts of ``limits`` they depend on
+    (its rounds probe the same durations under other bounds:
+    :func:`~companion.planning.memo.remembering`)."""
+    kept = memo.active()
+    if kept is None:
+        return _signal_rows(p, coeffs, duration_s, limits)
+    c = np.asarray(coeffs, dtype=float)
+    graces = (limits.grace_s, limits.pwm_grace_s)
+    key = (p, c.shape, c.tobytes(), duration_s, limits.tilt, limits.yaw_free, graces)
+    rows = kept.get("signal_rows", key)
+    if rows is None:
+        rows = _signal_rows(p, c, duration_s, limits)
+        kept.put("signal_rows", key, rows)
+    return rows
+
+
+def _signal_rows(
+    p: ModelParams, coeffs: np.ndarray, duration_s: float, limits: Limits
+) -> np.ndarray:
     rows = stacked_rows(expected_signals(p, coeffs, duration_s, limits.tilt), limits.yaw_free)
     tau0 = row_graces(limits, duration_s, rows.shape[0])
     for t0 in sorted(set(tau0[tau0 > 0.0].tolist())):
         late = tau0 == t0
         rows[late] = rows[late] @ affine_map(rows.shape[1], t0)
+    rows.flags.writeable = False
     return rows
 
 
