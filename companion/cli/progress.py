@@ -24,12 +24,12 @@ BAR_FORMAT = "{desc} {bar} {n:.0f}/{total:.0f} sim s [{elapsed}<{remaining}{post
 
 
 class FlightBars:
-    """The bars of the flights one command flies, side by side or in turn."""
+    """The bars of the flights one command flies, one after the other."""
 
     def __init__(self, file: TextIO | None = None, disable: bool | None = None) -> None:
         self._file = file
         self._disable = disable  # None: shown on a terminal only
-        self._lock = threading.Lock()  # flights flown side by side report from their threads
+        self._lock = threading.Lock()  # a flight reports from its thread, the tables from another
 
     def write(self, text: str) -> None:
         """Print ``text`` (stdout) above the bars of the flights still flying."""
@@ -39,9 +39,7 @@ class FlightBars:
             tqdm.write(text)
 
     @contextmanager
-    def bar(
-        self, label: str, duration_s: float, position: int = 0
-    ) -> Iterator[Callable[[str], None]]:
+    def bar(self, label: str, duration_s: float) -> Iterator[Callable[[str], None]]:
         """A bar for one flight; yields the function that takes each line the companion
         prints."""
         from tqdm import tqdm
@@ -49,7 +47,6 @@ class FlightBars:
         bar = tqdm(
             total=round(duration_s, 3),
             desc=f"{label:<11}",
-            position=position,
             leave=True,
             disable=self._disable,
             file=self._file or sys.stderr,

@@ -12,7 +12,6 @@ import contextlib
 import json
 import math
 import os
-import queue
 import re
 import sys
 import tempfile
@@ -59,10 +58,9 @@ def add_parsers(sub: Any) -> None:
     run.add_argument(
         "--no-pin",
         action="store_true",
-        help="leave the processes to the scheduler and fly the modes in turn (lockstep "
-        "otherwise flies several modes one per CPU, each plant and companion pinned to its "
-        "CPU, and one mode alone with its plant and companion on two CPUs, each polling "
-        "for the other's frames before it sleeps)",
+        help="leave the processes to the scheduler (lockstep otherwise flies each mode "
+        "with its plant and companion on two CPUs, each polling for the other's frames "
+        "before it sleeps; the modes in turn either way)",
     )
     run.set_defaults(run=_run)
     demo = sub.add_parser(
@@ -115,12 +113,13 @@ def fly_all(
     cpus: tuple[int, ...] = (),
     titles: tuple[str, ...] | None = None,
 ) -> int:
-    """Fly every job's modes and print each job's table (under its title, if given) once
-    its modes are down, in the jobs' order. In lockstep with ``cpus`` and several flights,
-    one flight per CPU at a time, its plant and companion pinned to that CPU, the jobs'
-    flights in one queue (lockstep flights are independent: the same frames whether they
-    fly side by side or in turn); a single flight's plant and companion on two CPUs
-    (``lone_cpus``, each polling for the other's frames); without ``cpus`` (real time,
+    """Fly every job's modes, one after the other, and print each job's table (under its
+    title, if given) once its modes are down, in the jobs' order; a flight's figure is
+    drawn while the next one flies. In lockstep with ``cpus`` each flight's plant and
+    companion are on two CPUs (``lone_cpus``, each polling for the other's frames): the
+    demo in 23.7 / 23.8 s against 27.1 / 26.5 s with one flight per CPU side by side,
+    each pinned to its own (docs/BENCHMARKS.md, issue 13's seventeenth session; a lockstep
+    flight's frames do not depend on where it flies). Without ``cpus`` (real time,
     ``--no-pin``) unpinned."""
     durations = {job.scenario: scenario_mod.load(job.scenario).duration_s for job in jobs}
     # Each flight's writer saves the figure's series here: drawn without reading back the
@@ -133,20 +132,12 @@ def fly_all(
         except OSError as exc:
             raise ConfigError(f"--out {job.out}: cannot create ({exc.strerror})") from None
     flights = [(job, mode) for job in jobs for mode in job.modes]
-    side_by_side = len(cpus) > 1 and len(flights) > 1 and not realtime
-    # A slot is where a flight's plant and companion go (None: unpinned) and a bar's line;
-    # a flight takes a free one. Side by side a flight has one CPU; a flight alone (in
-    # lockstep, on several CPUs) puts them on two: the companion does half its period's
-    # work while the plant steps (flights/process.py, lone_cpus).
-    slots: queue.Queue[tuple[tuple[int, int] | None, int]] = queue.Queue()
-    lone = None if realtime or len(flights) > 1 else lone_cpus(cpus)
-    if side_by_side:
-        for k, cpu in enumerate(cpus):
-            slots.put(((cpu, cpu), k))
-    else:
-        slots.put((lone, 0))
+    # Where each flight's plant and companion go (None: unpinned): in lockstep on two
+    # CPUs, as the companion does half its period's work while the plant steps
+    # (flights/process.py, lone_cpus).
+    placement = None if realtime else lone_cpus(cpus)
     # The figures need pyplot once a flight is down: import it while the first one flies.
-    unpinned_alone = len(flights) == 1 and lone is None and bool(loop_cpus())
+    unpinned_alone = len(flights) == 1 and placement is None and bool(loop_cpus())
     threading.Thread(
         target=_import_pyplot_meanwhile,
         args=(unpinned_alone,),
@@ -159,22 +150,17 @@ def fly_all(
         return Path(series_dir.name) / f"{jobs.index(job)}-{mode}.pickle"
 
     def one(job: Job, mode: str) -> dict[str, Any]:
-        placement, position = slots.get()
-        try:
-            with contextlib.ExitStack() as stack:
-                on_line = None
-                if not quiet:
-                    label = mode if len(jobs) == 1 else f"{job.out.name}/{mode}"
-                    bar = bars.bar(label, durations[job.scenario], position)
-                    on_line = stack.enter_context(bar)
-                return fly_mode(
-                    job.scenario, job.out, mode, realtime=realtime, signing_key=signing_key,
-                    cpus=placement, on_line=on_line, figure_series=series_file(job, mode),
-                )  # fmt: skip
-        finally:
-            slots.put((placement, position))
+        with contextlib.ExitStack() as stack:
+            on_line = None
+            if not quiet:
+                label = mode if len(jobs) == 1 else f"{job.out.name}/{mode}"
+                on_line = stack.enter_context(bars.bar(label, durations[job.scenario]))
+            return fly_mode(
+                job.scenario, job.out, mode, realtime=realtime, signing_key=signing_key,
+                cpus=placement, on_line=on_line, figure_series=series_file(job, mode),
+            )  # fmt: skip
 
-    pool = ThreadPoolExecutor(slots.qsize())
+    pool = ThreadPoolExecutor(1)
     ok = True
     try:
         futures = iter([pool.submit(one, job, mode) for job, mode in flights])
@@ -204,10 +190,10 @@ def _import_pyplot_meanwhile(low_priority: bool) -> None:
     if ``low_priority`` (one flight, unpinned, several CPUs): on Linux a thread has its
     own nice value, so the children's start-up (the companion's imports and design, the
     critical path of a flight) gets the CPUs first and the import fills the gaps of the
-    other CPU. Not with several flights: side by side there are no gaps, and in turn the
-    next flight's children would take the CPU while the first figure waits for the starved
-    import (the demo took 1.5 s longer); nor on one CPU; nor for a flight alone pinned to
-    two CPUs, whose children have their CPUs anyway (a 2 s flight of ``run`` 1.139 s at
+    other CPU. Not with several flights: the next flight's children would take the CPU
+    while the first figure waits for the starved import (the demo took 1.5 s longer when
+    its flights flew side by side); nor on one CPU; nor for a flight pinned to two CPUs,
+    whose children have their CPUs anyway (a 2 s flight of ``run`` 1.139 s at
     nice 19, 1.113 s without, medians of 8, alternating). The report is imported here,
     not with this module, for the same reason (its mcap reader, and tqdm, before the
     first flight starts)."""

@@ -1,9 +1,10 @@
 """One flight as two processes: ``qball-sitl`` on a free loopback port and
 ``qball-companion`` against it (what ``qball-ftc run`` and ``campaign`` fly).
 
-A lockstep flight's plant and companion take turns: flights side by side put both of a
-flight's processes on its CPU (:func:`loop_cpus`), a flight alone puts them on two
-(:func:`lone_cpus`); the flight's outcome is the companion's result record.
+A lockstep flight's plant and companion take turns: a flight alone (each of ``run``'s,
+one after the other) puts them on two CPUs (:func:`lone_cpus`), campaign workers side by
+side put both of a flight's processes on the worker's CPU (:func:`loop_cpus`); the
+flight's outcome is the companion's result record.
 """
 
 from __future__ import annotations
@@ -39,8 +40,8 @@ def loop_cpus() -> tuple[int, ...]:
 
     In lockstep a flight's plant and companion take turns; waking a process on the other
     vCPU of this kind of VM costs more than a step (2x end to end for a bare client,
-    docs/BENCHMARKS.md), so flights side by side put both on one CPU. The recorder, forked
-    by the companion, moves itself to the other CPUs (log/writer.py).
+    docs/BENCHMARKS.md), so campaign workers side by side put both on one CPU. The
+    recorder, forked by the companion, moves itself to the other CPUs (log/writer.py).
     """
     if not hasattr(os, "sched_getaffinity"):
         return ()

@@ -76,9 +76,10 @@ def test_the_table_shows_a_flight_too_short_to_score_with_dashes() -> None:
         (["ftc+replan"], False, (1, 0), [(0, 1)]),  # alone: plant and companion apart
         (["ftc+replan"], True, (), [None]),  # real time: unpinned
         (["ftc+replan"], False, (), [None]),  # --no-pin, or one CPU
-        (["nominal", "ftc"], False, (1, 0), [(1, 1), (0, 0)]),  # side by side, a CPU each
+        (["nominal", "ftc"], False, (1, 0), [(0, 1), (0, 1)]),  # in turn, each as alone
+        (["nominal", "ftc"], True, (1, 0), [None, None]),
     ],
-    ids=["alone", "realtime", "no-pin", "side-by-side"],
+    ids=["alone", "realtime", "no-pin", "in-turn", "in-turn-realtime"],
 )
 def test_where_the_flights_plant_and_companion_go(
     tmp_path: Path,
@@ -91,18 +92,22 @@ def test_where_the_flights_plant_and_companion_go(
     from companion.cli import run
 
     placed: list[tuple[int, int] | None] = []
+    flying: list[int] = []
 
     def fly_mode(
         *args: object, cpus: tuple[int, int] | None, **kwargs: object
     ) -> dict[str, object]:
         placed.append(cpus)
-        time.sleep(0.2)  # side by side: both take a CPU before either gives it back
+        flying.append(1)
+        assert len(flying) == 1, "flights in the air at once"
+        time.sleep(0.2)  # a second flight started meanwhile would be seen
+        flying.pop()
         return {"ok": False, "error": "not flown"}
 
     monkeypatch.setattr(run, "fly_mode", fly_mode)
     job = run.Job(find("paper-lab"), tmp_path / "out", modes)
     assert run.fly_all([job], realtime, True, None, cpus) == 1  # nothing flew
-    assert sorted(placed, key=str) == sorted(expected, key=str)
+    assert placed == expected
 
 
 @pytest.mark.parametrize(
