@@ -8,12 +8,12 @@ nothing. The layout is the one place both sides agree on.
 from __future__ import annotations
 
 import math
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 
 from companion.core import StepOutput
-from companion.frames import paper_to_mav_euler, xyz_to_ned
+from companion.frames import Vec3, paper_to_mav_euler, xyz_to_ned
 from companion.state import IDPH, IDPS, IDTH, IPH, IPS, ITH, IVX, IVY, IVZ, IX, IY, IZ, N_STATES
 
 DIALECT = {"dialect": "common", "protocol": "mavlink2"}
@@ -193,86 +193,142 @@ def _get(v: list[float], name: str) -> list[float]:
     return v[a:b]
 
 
-def _quaternion(roll: float, pitch: float, yaw: float) -> dict[str, float]:
+class PeriodViews(NamedTuple):
+    """One period's numbers as its views show them (NED/FRD, as MAVLink tools do): what
+    :func:`build_views` puts in its JSON views, converted once from :func:`step_values`'
+    vector (:func:`period_views`)."""
+
+    t_s: float
+    pos_ned_m: Vec3
+    vel_ned_mps: Vec3
+    rpy_rad: Vec3
+    rates_frd_radps: Vec3
+    ref_pos_ned_m: Vec3
+    ref_vel_ned_mps: Vec3
+    ref_acc_ned_mps2: Vec3
+    ref_rpy_rad: Vec3  # the reference's (43) attitude, yaw zero
+    w_hat: list[float]
+    w_std: list[float]
+    nis: float
+    gamma_hat: list[float] | None  # None: no Γ̂ in force yet
+    pwm_nom: list[float]
+    pwm_add: list[float]
+    pwm_cmd: list[float]
+    saturated: list[bool]
+    wrench_ff: list[float]
+    wrench_fb: list[float]
+    integrator: list[float]
+    yaw_shift: float
+    thrust_shift: float
+
+
+def period_views(v: list[float]) -> PeriodViews:
+    """The numbers of one period's views from its vector ``v`` (:func:`step_values`)."""
+    x = _get(v, "x")
+    ref = _get(v, "ref")
+    theta_ref, phi_ref = _get(v, "att_ref")
+    gamma = _get(v, "gamma")
+    return PeriodViews(
+        v[0],
+        xyz_to_ned(x[IX], x[IY], x[IZ]),
+        xyz_to_ned(x[IVX], x[IVY], x[IVZ]),
+        paper_to_mav_euler(x[ITH], x[IPH], x[IPS]),
+        paper_to_mav_euler(x[IDTH], x[IDPH], x[IDPS]),
+        xyz_to_ned(*ref[0:3]),
+        xyz_to_ned(*ref[3:6]),
+        xyz_to_ned(*ref[6:9]),
+        paper_to_mav_euler(theta_ref, phi_ref, 0.0),
+        _get(v, "w_hat"),
+        _get(v, "w_std"),
+        v[LAYOUT["nis"][0]],
+        None if math.isnan(gamma[0]) else gamma,
+        _get(v, "pwm_nom"),
+        _get(v, "pwm_add"),
+        _get(v, "pwm_cmd"),
+        [bool(s) for s in _get(v, "saturated")],
+        _get(v, "wrench_ff"),
+        _get(v, "wrench_fb"),
+        _get(v, "integrator"),
+        v[LAYOUT["yaw_shift"][0]],
+        v[LAYOUT["thrust_shift"][0]],
+    )
+
+
+def quaternion(roll: float, pitch: float, yaw: float) -> tuple[float, float, float, float]:
+    """(w, x, y, z) of the attitude (roll, pitch, yaw), ZYX."""
     cr, sr = math.cos(0.5 * roll), math.sin(0.5 * roll)
     cp, sp = math.cos(0.5 * pitch), math.sin(0.5 * pitch)
     cy, sy = math.cos(0.5 * yaw), math.sin(0.5 * yaw)
-    return {
-        "w": cr * cp * cy + sr * sp * sy,
-        "x": sr * cp * cy - cr * sp * sy,
-        "y": cr * sp * cy + sr * cp * sy,
-        "z": cr * cp * sy - sr * sp * cy,
-    }
+    return (
+        cr * cp * cy + sr * sp * sy,
+        sr * cp * cy - cr * sp * sy,
+        cr * sp * cy + sr * cp * sy,
+        cr * cp * sy - sr * sp * cy,
+    )
 
 
-def _pose(
-    pub_ns: int, pos: tuple[float, float, float], rpy: tuple[float, float, float]
-) -> dict[str, Any]:
+def _pose(pub_ns: int, pos: Vec3, rpy: Vec3) -> dict[str, Any]:
     return {
         "timestamp": {"sec": pub_ns // 1_000_000_000, "nsec": pub_ns % 1_000_000_000},
         "frame_id": "ned",
-        "pose": {"position": dict(zip("xyz", pos, strict=True)), "orientation": _quaternion(*rpy)},
+        "pose": {
+            "position": dict(zip("xyz", pos, strict=True)),
+            "orientation": dict(zip("wxyz", quaternion(*rpy), strict=True)),
+        },
     }
 
 
 def build_views(log_ns: int, pub_ns: int, v: list[float]) -> list[tuple[str, dict[str, Any]]]:
-    """The decoded JSON views of one period (NED/FRD, as MAVLink tools show them)."""
-    t = v[0]
-    x = _get(v, "x")
-    pos = xyz_to_ned(x[IX], x[IY], x[IZ])
-    rpy = paper_to_mav_euler(x[ITH], x[IPH], x[IPS])
-    ref = _get(v, "ref")
-    ref_pos = xyz_to_ned(*ref[0:3])
-    theta_ref, phi_ref = _get(v, "att_ref")
-    ref_rpy = paper_to_mav_euler(theta_ref, phi_ref, 0.0)
-    gamma = _get(v, "gamma")
+    """The decoded JSON views of one period (NED/FRD, as MAVLink tools show them);
+    :mod:`companion.log.view_text` writes their text without building them."""
+    p = period_views(v)
     return [
         (
             "vehicle_state",
             {
-                "t_s": t,
-                "pos_ned_m": pos,
-                "vel_ned_mps": xyz_to_ned(x[IVX], x[IVY], x[IVZ]),
-                "rpy_rad": rpy,
-                "rates_frd_radps": paper_to_mav_euler(x[IDTH], x[IDPH], x[IDPS]),
+                "t_s": p.t_s,
+                "pos_ned_m": p.pos_ned_m,
+                "vel_ned_mps": p.vel_ned_mps,
+                "rpy_rad": p.rpy_rad,
+                "rates_frd_radps": p.rates_frd_radps,
             },
         ),
-        ("vehicle_pose", _pose(pub_ns, pos, rpy)),
+        ("vehicle_pose", _pose(pub_ns, p.pos_ned_m, p.rpy_rad)),
         (
             "reference",
             {
-                "t_s": t,
-                "pos_ned_m": ref_pos,
-                "vel_ned_mps": xyz_to_ned(*ref[3:6]),
-                "acc_ned_mps2": xyz_to_ned(*ref[6:9]),
-                "pitch_rad": ref_rpy[1],
-                "roll_rad": ref_rpy[0],
+                "t_s": p.t_s,
+                "pos_ned_m": p.ref_pos_ned_m,
+                "vel_ned_mps": p.ref_vel_ned_mps,
+                "acc_ned_mps2": p.ref_acc_ned_mps2,
+                "pitch_rad": p.ref_rpy_rad[1],
+                "roll_rad": p.ref_rpy_rad[0],
             },
         ),
-        ("reference_pose", _pose(pub_ns, ref_pos, ref_rpy)),
+        ("reference_pose", _pose(pub_ns, p.ref_pos_ned_m, p.ref_rpy_rad)),
         (
             "fdd",
             {
-                "t_s": t,
-                "w_hat": _get(v, "w_hat"),
-                "w_std": _get(v, "w_std"),
-                "nis": v[LAYOUT["nis"][0]],
-                "gamma_hat": None if math.isnan(gamma[0]) else gamma,
+                "t_s": p.t_s,
+                "w_hat": p.w_hat,
+                "w_std": p.w_std,
+                "nis": p.nis,
+                "gamma_hat": p.gamma_hat,
             },
         ),
         (
             "control",
             {
-                "t_s": t,
-                "pwm_nom": _get(v, "pwm_nom"),
-                "pwm_add": _get(v, "pwm_add"),
-                "pwm_cmd": _get(v, "pwm_cmd"),
-                "saturated": [bool(s) for s in _get(v, "saturated")],
-                "wrench_ff": _get(v, "wrench_ff"),
-                "wrench_fb": _get(v, "wrench_fb"),
-                "integrator": _get(v, "integrator"),
-                "yaw_shift": v[LAYOUT["yaw_shift"][0]],
-                "thrust_shift": v[LAYOUT["thrust_shift"][0]],
+                "t_s": p.t_s,
+                "pwm_nom": p.pwm_nom,
+                "pwm_add": p.pwm_add,
+                "pwm_cmd": p.pwm_cmd,
+                "saturated": p.saturated,
+                "wrench_ff": p.wrench_ff,
+                "wrench_fb": p.wrench_fb,
+                "integrator": p.integrator,
+                "yaw_shift": p.yaw_shift,
+                "thrust_shift": p.thrust_shift,
             },
         ),
     ]

@@ -18,9 +18,12 @@ from array import array
 from collections import Counter
 from collections.abc import Sequence
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
+
+if TYPE_CHECKING:  # channels imports the core: not for a report
+    from companion.log.channels import PeriodViews
 
 MAX_ROWS = 20_000  # per series: a 100 s flight, sample by sample
 
@@ -38,7 +41,7 @@ class Series:
 
     def add(self, row: Sequence[float]) -> None:
         self.rows += 1
-        self.finite = self.finite and all(math.isfinite(v) for v in row)
+        self.finite = self.finite and all(map(math.isfinite, row))
         if self.every == 1:
             self._kept.extend(row)
             return
@@ -67,14 +70,10 @@ class Series:
         return np.frombuffer(self._kept, dtype=float).reshape(-1, self.width).copy()
 
 
-SERIES_TOPICS = (
-    "/vehicle/state",
-    "/companion/reference",
-    "/companion/control",
-    "/companion/fdd",
-    "/truth/fault",
-    "/companion/decision",
-)
+# The topics of a period's views that the figure draws (FigureSeries.add_period), then
+# those of other records.
+PERIOD_TOPICS = ("/vehicle/state", "/companion/reference", "/companion/control", "/companion/fdd")
+SERIES_TOPICS = (*PERIOD_TOPICS, "/truth/fault", "/companion/decision")
 
 
 class FigureSeries:
@@ -106,6 +105,14 @@ class FigureSeries:
             self.truth[motor].add((d["t_s"], d["w"]))
         else:
             self.decisions.append(d)
+
+    def add_period(self, p: PeriodViews) -> None:
+        """A period's rows of the four series its views feed, as :meth:`add` takes them
+        from the views (the recorder's writer has the numbers before the text)."""
+        self.state.add([p.t_s, *p.pos_ned_m, p.rpy_rad[1], p.rpy_rad[2]])
+        self.ref.add([p.t_s, *p.ref_pos_ned_m, p.ref_rpy_rad[1]])
+        self.ctrl.add([p.t_s, *p.pwm_cmd])
+        self.fdd.add([p.t_s, *p.w_hat])
 
     def arrays(self) -> dict[str, Any]:
         return {
@@ -142,6 +149,17 @@ class FigureTap:
             self.series = None  # thinned when read back: this would draw something else
             return
         self.series.add(topic, d)
+
+    def add_period(self, p: PeriodViews) -> None:
+        """A period's views (:meth:`FigureSeries.add_period`): one message on each of
+        :data:`PERIOD_TOPICS`."""
+        if self.series is None:
+            return
+        self.counts.update(PERIOD_TOPICS)
+        if any(self.counts[topic] > MAX_ROWS for topic in PERIOD_TOPICS):
+            self.series = None
+            return
+        self.series.add_period(p)
 
     def save(self, path: str | Path) -> bool:
         """The series to ``path``, whole or not at all (never an older file left there);

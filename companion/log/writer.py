@@ -28,9 +28,10 @@ from pathlib import Path
 from typing import Any
 
 from companion.errors import ConfigError
-from companion.log.channels import CHANNELS, build_views
+from companion.log.channels import CHANNELS
 from companion.log.mcap_writer import LogWriter
 from companion.log.series import SERIES_TOPICS, FigureTap
+from companion.log.view_text import PeriodText, compact_json
 
 CHUNK_BYTES = 64 * 1024  # zstd chunks: a third smaller than LZ4 at the same speed
 FLUSH_PERIOD_NS = 250_000_000  # of log time: a kill -9 loses at most this and what is in flight
@@ -250,11 +251,6 @@ def _start(f: Any, scenario_text: str, info: dict[str, str]) -> tuple[LogWriter,
     return w, ids
 
 
-# json.dumps(p, separators=(",", ":")) builds this encoder anew for every message: made
-# once, the same text (6 views a period: 57 -> 52 us).
-_compact_json = json.JSONEncoder(separators=(",", ":")).encode
-
-
 # The records whose messages the report draws, and their topics.
 _SERIES_TOPIC = {k: c[0] for k, c in CHANNELS.items() if c[0] in SERIES_TOPICS}
 
@@ -268,23 +264,31 @@ class _Log:
         self.ids = ids
         self.seq: dict[str, int] = {}
         self.tap = tap
+        self.text = PeriodText()
 
     def add(self, key: str, log_ns: int, pub_ns: int, payload: Any, yield_cpu: bool) -> None:
         """One record as its MCAP messages: a period's numbers as their decoded views, a
         frame byte for byte, anything else as JSON; with ``yield_cpu``, the CPU goes to
         whatever else is runnable after each message (a plant or companion woken
         meanwhile goes first)."""
-        records = build_views(log_ns, pub_ns, payload) if key == "step" else [(key, payload)]
-        for k, p in records:
-            data = p if isinstance(p, bytes) else _compact_json(p).encode()
-            self.seq[k] = self.seq.get(k, 0) + 1
-            self.w.add_message(self.ids[k], log_ns, data, pub_ns, self.seq[k])
-            if self.tap is not None and k in _SERIES_TOPIC:
-                # A view's numbers as they are (JSON gives every float back exactly); a
-                # decision as read back (its tuples become lists).
-                self.tap.add(_SERIES_TOPIC[k], p if key == "step" else json.loads(data))
-            if yield_cpu:
-                os.sched_yield()
+        if key == "step":  # the views' text from templates (companion/log/view_text.py)
+            period, texts = self.text.texts(pub_ns, payload)
+            for k, data in texts:
+                self._message(k, log_ns, data, pub_ns, yield_cpu)
+            if self.tap is not None:
+                self.tap.add_period(period)  # the views' numbers as they are
+            return
+        data = payload if isinstance(payload, bytes) else compact_json(payload).encode()
+        self._message(key, log_ns, data, pub_ns, yield_cpu)
+        if self.tap is not None and key in _SERIES_TOPIC:
+            # As read back (a decision's tuples become lists).
+            self.tap.add(_SERIES_TOPIC[key], json.loads(data))
+
+    def _message(self, key: str, log_ns: int, data: bytes, pub_ns: int, yield_cpu: bool) -> None:
+        self.seq[key] = self.seq.get(key, 0) + 1
+        self.w.add_message(self.ids[key], log_ns, data, pub_ns, self.seq[key])
+        if yield_cpu:
+            os.sched_yield()
 
 
 def _batches(pipe: Any) -> Iterator[list[tuple[str, int, int, Any]]]:
