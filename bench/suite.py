@@ -132,7 +132,7 @@ def planner(reps: int) -> list[Figure]:
              f"closed {statistics.median(s['closed']):.1f} us, numeric "
              f"{statistics.median(s['numeric']) / 1000:.1f} ms"),
         _fig("moving-state re-plan incl. certificate", statistics.median(s["from_state"]) / 1000,
-             "ms", "<= 0.2", f"p99 {_p99(s['from_state']) / 1000:.2f}", "50 moving starts"),
+             "ms", "<= 0.2", f"p99 {_p99(s['from_state']) / 1000:.2f}", "4100 moving starts"),
     ]  # fmt: skip
 
 

@@ -15,7 +15,8 @@ from __future__ import annotations
 import json
 import math
 import struct
-from itertools import chain
+from collections.abc import Iterator
+from itertools import chain, repeat
 
 from companion.log.channels import LAYOUT, PeriodViews, build_views, period_views, quaternion
 
@@ -31,7 +32,6 @@ _GAMMA = LAYOUT["gamma"]
 _REF0, _REF1 = LAYOUT["ref"][0], LAYOUT["att_ref"][1]
 assert LAYOUT["ref"][1] == LAYOUT["att_ref"][0]
 _REFERENCE_BITS = struct.Struct(f"<{_REF1 - _REF0}d")
-_KEYS = ("vehicle_state", "vehicle_pose", "reference", "reference_pose", "fdd", "control")
 
 _STATE = (
     '{"t_s":%s,"pos_ned_m":[%s,%s,%s],"vel_ned_mps":[%s,%s,%s],"rpy_rad":[%s,%s,%s],'
@@ -61,38 +61,38 @@ class PeriodText:
     def __init__(self) -> None:
         self._reference: tuple[bytes, tuple[str, ...]] | None = None
 
-    def texts(self, pub_ns: int, v: list[float]) -> tuple[PeriodViews, list[tuple[str, bytes]]]:
+    def texts(self, pub_ns: int, v: list[float]) -> tuple[PeriodViews, Iterator[tuple[str, bytes]]]:
         """One period's views (:func:`~companion.log.channels.period_views` of its vector
         ``v``) and each view's key and JSON text, as ``compact_json`` writes
-        :func:`~companion.log.channels.build_views`."""
+        :func:`~companion.log.channels.build_views`; the texts one by one, as they are
+        asked for (the writer yields its CPU between them)."""
         p = period_views(v)
         g0, g1 = _GAMMA
-        finite = all(map(math.isfinite, chain(v[:g0], v[g1:])))
+        plain = all(map(isinstance, v, repeat(float)))  # as step_values makes them
+        finite = plain and all(map(math.isfinite, chain(v[:g0], v[g1:])))
         if finite and (p.gamma_hat is None or all(map(math.isfinite, p.gamma_hat))):
-            try:
-                return p, self._texts(pub_ns, p, v)
-            except TypeError:  # a number that is not a float (step_values makes floats)
-                pass
-        return p, [(k, compact_json(view).encode()) for k, view in build_views(0, pub_ns, v)]
+            return p, self._texts(pub_ns, p, v)
+        views = build_views(0, pub_ns, v)
+        return p, ((k, compact_json(view).encode()) for k, view in views)
 
-    def _texts(self, pub_ns: int, p: PeriodViews, v: list[float]) -> list[tuple[str, bytes]]:
+    def _texts(self, pub_ns: int, p: PeriodViews, v: list[float]) -> Iterator[tuple[str, bytes]]:
         t = _R(p.t_s)
         pos = tuple(map(_R, p.pos_ned_m))
         sec, nsec = divmod(pub_ns, 1_000_000_000)
-        gamma = "null" if p.gamma_hat is None else f"[{','.join(map(_R, p.gamma_hat))}]"
         numbers = chain(p.vel_ned_mps, p.rpy_rad, p.rates_frd_radps)
-        state = _STATE % (t, *pos, *map(_R, numbers))
-        pose = _POSE % (sec, nsec, *pos, *map(_R, quaternion(*p.rpy_rad)))
+        yield "vehicle_state", (_STATE % (t, *pos, *map(_R, numbers))).encode()
+        quat = map(_R, quaternion(*p.rpy_rad))
+        yield "vehicle_pose", (_POSE % (sec, nsec, *pos, *quat)).encode()
         ref = self._reference_text(p, v)  # position (3), the rest (8), the orientation (4)
-        reference = _REFERENCE % (t, *ref[:11])
-        ref_pose = _POSE % (sec, nsec, *ref[:3], *ref[11:])
-        fdd = _FDD % (t, *map(_R, chain(p.w_hat, p.w_std, (p.nis,))), gamma)
+        yield "reference", (_REFERENCE % (t, *ref[:11])).encode()
+        yield "reference_pose", (_POSE % (sec, nsec, *ref[:3], *ref[11:])).encode()
+        gamma = "null" if p.gamma_hat is None else f"[{','.join(map(_R, p.gamma_hat))}]"
+        numbers = chain(p.w_hat, p.w_std, (p.nis,))
+        yield "fdd", (_FDD % (t, *map(_R, numbers), gamma)).encode()
         head = map(_R, chain(p.pwm_nom, p.pwm_add, p.pwm_cmd))
         flags = (_TRUE_FALSE[s] for s in p.saturated)
         numbers = chain(p.wrench_ff, p.wrench_fb, p.integrator, (p.yaw_shift, p.thrust_shift))
-        control = _CONTROL % (t, *head, *flags, *map(_R, numbers))
-        texts = (state, pose, reference, ref_pose, fdd, control)
-        return [(k, text.encode()) for k, text in zip(_KEYS, texts, strict=True)]
+        yield "control", (_CONTROL % (t, *head, *flags, *map(_R, numbers))).encode()
 
     def _reference_text(self, p: PeriodViews, v: list[float]) -> tuple[str, ...]:
         key = _REFERENCE_BITS.pack(*v[_REF0:_REF1])

@@ -43,7 +43,8 @@ def test_the_templates_write_jsons_text() -> None:
     for _ in range(4000):
         v = _period(rng, previous)
         pub_ns = rng.randint(0, 10**13)
-        views, got = text.texts(pub_ns, v)
+        views, texts = text.texts(pub_ns, v)
+        got = list(texts)
         assert got == _json(pub_ns, v)
         assert views.t_s is v[0]  # the numbers for the figure, as they came
         previous = v
@@ -54,11 +55,11 @@ def test_a_zero_of_either_sign_in_the_reference_is_written_as_it_is() -> None:
     v = [0.5] * SIZE
     for zero in (0.0, -0.0, 0.0):
         v[REF[0]] = zero  # the same value to ==, not the same text
-        assert text.texts(7, v)[1] == _json(7, v)
+        assert list(text.texts(7, v)[1]) == _json(7, v)
 
 
 def test_a_number_that_is_not_a_float_takes_json() -> None:
     v: list[float] = [0.25] * SIZE
     v[0] = 3  # an int: json writes "3"
-    got = PeriodText().texts(0, v)[1]
+    got = list(PeriodText().texts(0, v)[1])
     assert got == _json(0, v) and got[0][1].startswith(b'{"t_s":3,')
