@@ -14,7 +14,8 @@ from companion.flights.process import common_args, lone_cpus, loop_cpu
 
 # Where a flight's plant and companion go: "lone" as ``qball-ftc run`` flies one flight
 # (two CPUs, flights/process.py ``lone_cpus``, each polling for the other's frames),
-# "shared" as it flies several side by side (both on one CPU), "free" unpinned.
+# "shared" as campaign workers side by side place theirs (both on one CPU), "free"
+# unpinned.
 PLACEMENTS = ("lone", "shared", "free")
 
 

@@ -27,7 +27,7 @@ GOAL = np.array([-1.5, 0.0, 0.5])
 
 def samples() -> dict[str, list[float]]:
     """Per-call times [us]: t_f by the closed form and numerically, and the two planners
-    with their certificates (rest to rest; from 4100 moving starts, none repeated)."""
+    with their certificates (rest to rest; from moving starts, none repeated)."""
     delta = GOAL - np.array([0.0, 0.0, 0.5])
     out = {
         "closed": sample_us(
@@ -41,8 +41,9 @@ def samples() -> dict[str, list[float]]:
         ),
     }
     rng = np.random.default_rng(1)
+    samples, warmup = 4000, 100
     starts = []  # every one new: the planner's memo (planning/memo.py) never helps here
-    for _ in range(4100):
+    for _ in range(samples + warmup):
         d = np.zeros((5, 3))
         d[0] = [-0.5 + 0.2 * rng.standard_normal(), 0.0, 0.5]
         d[1, 0] = -0.6 + 0.1 * rng.standard_normal()
@@ -52,7 +53,7 @@ def samples() -> dict[str, list[float]]:
         starts.append(d)
     it = iter(starts)
     out["from_state"] = sample_us(
-        lambda: plan_from_state(P, 0.0, next(it), GOAL, LIMITS), 4000, warmup=100
+        lambda: plan_from_state(P, 0.0, next(it), GOAL, LIMITS), samples, warmup=warmup
     )
     return out
 

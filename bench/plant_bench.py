@@ -80,7 +80,7 @@ def lockstep_rate(steps: int = 20000, pinned: bool = False) -> None:
     )
     assert proc.stdout is not None
     port = int(proc.stdout.readline().split("udpin:127.0.0.1:")[1].split()[0])
-    if pinned:  # plant and this client on one CPU, as qball-ftc run places flights side by side
+    if pinned:  # plant and this client on one CPU, as campaign workers side by side place them
         cpu = {sorted(os.sched_getaffinity(0))[-1]}
         os.sched_setaffinity(proc.pid, cpu)
         os.sched_setaffinity(0, cpu)

@@ -6,7 +6,8 @@ nothing but pymavlink's packing and parsing (no physics, no control, no log). Th
 the most any lockstep MAVLink pair in Python can exchange here. The project's rate is
 ``qball-ftc run`` flying paper-lab in ftc+replan with recording, timed from outside as
 bench/run_speed.py does, in the same run. The bare pair is measured on one CPU (as
-``run`` places flights side by side) and free; the limit is the faster of the two.
+campaign workers side by side place a flight) and free; the limit is the faster of the
+two.
 
     OPENBLAS_NUM_THREADS=1 python bench/wire_limit.py [--reps 5] [--exchanges 10000]
 """

@@ -117,8 +117,8 @@ def fly_all(
     title, if given) once its modes are down, in the jobs' order; a flight's figure is
     drawn while the next one flies. In lockstep with ``cpus`` each flight's plant and
     companion are on two CPUs (``lone_cpus``, each polling for the other's frames): the
-    demo in 23.7 / 23.8 s against 27.1 / 26.5 s with one flight per CPU side by side,
-    each pinned to its own (docs/BENCHMARKS.md, issue 13's seventeenth session; a lockstep
+    demo in 23.4-26.2 s against 26.2-28.1 s with one flight per CPU side by side, each
+    pinned to its own (docs/BENCHMARKS.md, issue 13's seventeenth session; a lockstep
     flight's frames do not depend on where it flies). Without ``cpus`` (real time,
     ``--no-pin``) unpinned."""
     durations = {job.scenario: scenario_mod.load(job.scenario).duration_s for job in jobs}

@@ -71,10 +71,10 @@ def fly_task(task: Task, cpus: tuple[int, int] | None = None) -> Outcome:
 
 
 def run_local(tasks: Iterable[Task], workers: int, on_done: Callable[[Outcome], None]) -> None:
-    """``workers`` flights at a time on this machine, placed as ``qball-ftc run`` places
-    its flights: one worker's plant and companion on two CPUs (``lone_cpus``); with more,
-    but no more than CPUs, each worker holds one CPU, its plant and companion pinned to it;
-    with more workers than CPUs unpinned.
+    """``workers`` flights at a time on this machine: one worker's plant and companion on
+    two CPUs (``lone_cpus``, as ``qball-ftc run`` flies each mode); with more, but no
+    more than CPUs, each worker holds one CPU, its plant and companion pinned to it; with
+    more workers than CPUs unpinned.
 
     On Ctrl-C the runs not started are dropped, the ones in the air end (they got the
     signal too, from a terminal) and are reported, then the interrupt goes on."""

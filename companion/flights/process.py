@@ -36,7 +36,8 @@ LONE_POLL_US = 2000
 
 
 def loop_cpus() -> tuple[int, ...]:
-    """The CPUs lockstep flights run on, one flight per CPU (none: one CPU only).
+    """The CPUs lockstep flights run on (none: one CPU only): a flight alone on two of
+    them, campaign workers side by side one CPU each.
 
     In lockstep a flight's plant and companion take turns; waking a process on the other
     vCPU of this kind of VM costs more than a step (2x end to end for a bare client,

@@ -30,7 +30,7 @@ from typing import Any
 from companion.errors import ConfigError
 from companion.log.channels import CHANNELS
 from companion.log.mcap_writer import LogWriter
-from companion.log.series import SERIES_TOPICS, FigureTap
+from companion.log.series import PERIOD_TOPICS, SERIES_TOPICS, FigureTap
 from companion.log.view_text import PeriodText, compact_json
 
 CHUNK_BYTES = 64 * 1024  # zstd chunks: a third smaller than LZ4 at the same speed
@@ -251,8 +251,11 @@ def _start(f: Any, scenario_text: str, info: dict[str, str]) -> tuple[LogWriter,
     return w, ids
 
 
-# The records whose messages the report draws, and their topics.
-_SERIES_TOPIC = {k: c[0] for k, c in CHANNELS.items() if c[0] in SERIES_TOPICS}
+# The records other than a period's views whose messages the report draws, and their
+# topics (a period's views feed it through FigureTap.add_period).
+_SERIES_TOPIC = {
+    k: c[0] for k, c in CHANNELS.items() if c[0] in SERIES_TOPICS and c[0] not in PERIOD_TOPICS
+}
 
 
 class _Log:

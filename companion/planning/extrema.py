@@ -44,7 +44,7 @@ def extrema(coeffs: np.ndarray) -> Extrema:
     (:func:`~companion.planning.memo.remembering`) and a row met again costs no roots."""
     c = np.atleast_2d(np.asarray(coeffs, dtype=float))
     kept = memo.active()
-    if kept is None or c.shape[1] < MEMO_MIN_COEFFS:
+    if kept is None or c.shape[1] < MEMO_MIN_COEFFS or c.shape[0] == 0:
         return _extrema(c)
     keys = [row.tobytes() for row in c]
     found = [kept.get("extrema", key) for key in keys]

@@ -2,8 +2,9 @@
 
 A decision at t_r (companion/decision.py) tries its re-plans in rounds, under the yaw
 shift the plans count on and then twice that: each round's searches probe the same
-durations from the same state, and neither the expected signal rows of a duration nor a
-row's exact extrema depend on the bounds. Inside :func:`remembering` they are computed
+durations from the same state, and neither the expected signal rows of a duration (they
+depend on the tilt, on whether yaw is free and on the graces, not on the bounds'
+values) nor a row's exact extrema depend on the bounds. Inside :func:`remembering` they are computed
 once (:func:`~companion.planning.quadrotor.signal_rows`,
 :func:`~companion.planning.extrema.extrema`, keyed by their exact inputs), so the
 answers are the same numbers bit for bit. On paper-lab's decision 77 of 141 signal-row

@@ -114,7 +114,7 @@ def test_where_the_flights_plant_and_companion_go(
     ("realtime", "cpus", "polls"),
     [
         (False, (0, 1), True),  # alone: a CPU each, so each polls for the other's frames
-        (False, (1, 1), False),  # side by side: the two take turns on one CPU
+        (False, (1, 1), False),  # campaign workers side by side: turns on one CPU
         (False, None, False),  # unpinned
         (True, None, False),  # real time keeps the wall clock
     ],

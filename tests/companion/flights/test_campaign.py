@@ -200,7 +200,7 @@ def test_the_report_counts_per_mode_and_draws_the_grid(tmp_path: Path) -> None:
     ("workers", "expected"),
     [
         (1, [(0, 1)]),  # one at a time, as `run` flies one mode: plant and companion apart
-        (2, [(1, 1), (0, 0)]),  # a CPU each, as `run` flies modes side by side
+        (2, [(1, 1), (0, 0)]),  # a CPU each: the two workers side by side
         (3, [None, None, None]),  # more workers than CPUs: unpinned
     ],
     ids=["one", "a-cpu-each", "oversubscribed"],

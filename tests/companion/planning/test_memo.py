@@ -11,6 +11,7 @@ from math import radians
 import numpy as np
 import pytest
 
+import companion.decision as decision
 import companion.planning.extrema as extrema_mod
 import companion.planning.quadrotor as quadrotor
 from companion.errors import InfeasibleError
@@ -65,7 +66,7 @@ def _plans(starts: list[np.ndarray], limits: list[Limits]) -> list[object]:
 
 
 def _count(monkeypatch: pytest.MonkeyPatch) -> dict[str, int]:
-    """How often the rows and the roots are really computed."""
+    """How often the rows and the long rows' roots (those the memo keeps) are computed."""
     counts = {"rows": 0, "roots": 0}
     rows, roots = quadrotor._signal_rows, extrema_mod._extrema
 
@@ -74,7 +75,7 @@ def _count(monkeypatch: pytest.MonkeyPatch) -> dict[str, int]:
         return rows(*args)  # type: ignore[arg-type]
 
     def counted_roots(c: np.ndarray) -> extrema_mod.Extrema:
-        counts["roots"] += 1
+        counts["roots"] += c.shape[1] >= extrema_mod.MEMO_MIN_COEFFS
         return roots(c)
 
     monkeypatch.setattr(quadrotor, "_signal_rows", counted_rows)
@@ -83,14 +84,18 @@ def _count(monkeypatch: pytest.MonkeyPatch) -> dict[str, int]:
 
 
 def test_plans_in_a_decisions_memo_are_the_same_numbers(monkeypatch: pytest.MonkeyPatch) -> None:
-    """The decision's rounds (twice the yaw shift, then a PWM grace) from the same starts:
-    inside the memo the same plans and refusals as without it, bit for bit, with the
-    later rounds' repeated rows and roots taken from it."""
-    starts = _starts(8)
+    """The decision's rounds (twice the yaw shift, then a PWM grace) and limits that
+    differ in each thing the rows depend on (the angles' grace, the tilt, yaw free or
+    not) from the same starts: inside the memo the same plans and refusals as without
+    it, bit for bit, with the repeated rows and roots taken from it."""
+    starts = _starts(6)
     rounds = [
+        replace(POST, yaw_shift_max=0.0),  # first: its rows are a yaw-free plan's first six
         POST,
         replace(POST, yaw_shift_max=2 * POST.yaw_shift_max),
         replace(POST, yaw_shift_max=2 * POST.yaw_shift_max, pwm_grace_s=0.2),
+        replace(POST, grace_s=0.4),
+        replace(POST, tilt=False),
     ]
     counts = _count(monkeypatch)
     without = _plans(starts, rounds)
@@ -106,6 +111,19 @@ def test_plans_in_a_decisions_memo_are_the_same_numbers(monkeypatch: pytest.Monk
     assert any(isinstance(k, tuple) and isinstance(k[0], bytes) for k in kept)
     assert again["rows"] < computed["rows"] and again["roots"] < computed["roots"]
     assert memo.active() is None  # gone with the block
+
+
+def test_a_decision_opens_the_memo(monkeypatch: pytest.MonkeyPatch) -> None:
+    seen: list[memo.Memo | None] = []
+
+    def check(*args: object) -> None:
+        seen.append(memo.active())
+        raise RuntimeError("looked")
+
+    monkeypatch.setattr(decision, "check_with_feedback", check)
+    with pytest.raises(RuntimeError, match="looked"):
+        decision.decide(P, None, None, GOAL, POST)  # type: ignore[arg-type]
+    assert len(seen) == 1 and seen[0] is not None and memo.active() is None
 
 
 def test_the_memo_is_the_opening_contexts_alone() -> None:
@@ -129,6 +147,13 @@ def test_a_full_memo_starts_over(monkeypatch: pytest.MonkeyPatch) -> None:
     m.put("rows", 3, 3)
     assert m.get("rows", 0) is None and m.get("rows", 3) == 3
     assert m.get("roots", 3) is None  # each kind apart
+
+
+def test_no_rows_have_no_extrema_in_the_memo_too() -> None:
+    outside = extrema_mod.extrema(np.zeros((0, 20)))
+    with memo.remembering():
+        inside = extrema_mod.extrema(np.zeros((0, 20)))
+    assert [a.shape for a in inside] == [a.shape for a in outside] == [(0,)] * 4
 
 
 def test_rows_are_read_only_in_and_out_of_the_memo() -> None:
