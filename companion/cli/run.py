@@ -11,15 +11,16 @@ import argparse
 import contextlib
 import json
 import math
+import multiprocessing
 import os
 import re
 import sys
 import tempfile
 import threading
-from concurrent.futures import ThreadPoolExecutor
+from concurrent.futures import ProcessPoolExecutor, ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, NamedTuple
 
 from companion import scenario as scenario_mod
 from companion.cli.progress import FlightBars
@@ -114,8 +115,8 @@ def fly_all(
     titles: tuple[str, ...] | None = None,
 ) -> int:
     """Fly every job's modes, one after the other, and print each job's table (under its
-    title, if given) once its modes are down, in the jobs' order; a flight's figure is
-    drawn while the next one flies. In lockstep with ``cpus`` each flight's plant and
+    title, if given) once its modes are down, in the jobs' order, and then the flights'
+    figures (:func:`draw`). In lockstep with ``cpus`` each flight's plant and
     companion are on two CPUs (``lone_cpus``, each polling for the other's frames): the
     demo in 23.4-26.2 s against 26.2-28.1 s with one flight per CPU side by side, each
     pinned to its own (docs/BENCHMARKS.md, issue 13's seventeenth session; a lockstep
@@ -138,12 +139,13 @@ def fly_all(
     placement = None if realtime else lone_cpus(cpus)
     # The figures need pyplot once a flight is down: import it while the first one flies.
     unpinned_alone = len(flights) == 1 and placement is None and bool(loop_cpus())
-    threading.Thread(
+    importing = threading.Thread(
         target=_import_pyplot_meanwhile,
         args=(unpinned_alone,),
         name="import-pyplot",
         daemon=True,
-    ).start()
+    )
+    importing.start()
     bars = FlightBars()
 
     def series_file(job: Job, mode: str) -> Path:
@@ -162,6 +164,7 @@ def fly_all(
 
     pool = ThreadPoolExecutor(1)
     ok = True
+    figures: list[Figure] = []
     try:
         futures = iter([pool.submit(one, job, mode) for job, mode in flights])
         for k, job in enumerate(jobs):
@@ -169,13 +172,16 @@ def fly_all(
             for mode in job.modes:
                 results[mode] = next(futures).result()
                 if results[mode].get("ok"):
-                    # pyplot: in this thread only
-                    report(job.out / f"{mode}.mcap", job.out, series_file(job, mode))
+                    log = job.out / f"{mode}.mcap"
+                    figures.append(Figure(log, job.out, series_file(job, mode)))
                 (job.out / "summary.json").write_text(json.dumps(results, indent=2) + "\n")
             title = f"### {titles[k]}\n" if titles is not None else ""
             # Above the bars of the flights still flying (the next scenario's).
             bars.write(f"{title}{table(results)}\nsummary: {job.out / 'summary.json'}")
             ok = ok and all(r.get("ok") for r in results.values())
+        pool.shutdown(wait=True)
+        importing.join()
+        draw(figures, max(len(loop_cpus()), 1))
     finally:
         pool.shutdown(wait=True, cancel_futures=True)  # Ctrl-C: flights not started never fly
         series_dir.cleanup()
@@ -205,12 +211,37 @@ def _import_pyplot_meanwhile(low_priority: bool) -> None:
     import_pyplot()
 
 
+class Figure(NamedTuple):
+    """A flight's figure and summary to draw: its log, the folder, its saved series."""
+
+    log: Path
+    out: Path
+    series: Path
+
+
+def draw(figures: list[Figure], cpus: int) -> None:
+    """Draw the flights' figures once they are all down, on up to ``cpus`` processes.
+
+    Each is 0.33 s of CPU: drawn while the next flight flies, it took as much from that
+    flight (whose plant and companion poll on both CPUs), and the demo's twelve cost it
+    4.8 s (docs/BENCHMARKS.md, issue 13's eighteenth session). The drawing processes are
+    forked from this one, with pyplot imported and no other thread left."""
+    if len(figures) < 2 or cpus < 2:
+        for f in figures:
+            report(*f)
+        return
+    ctx = multiprocessing.get_context("fork")
+    with ProcessPoolExecutor(min(cpus, len(figures)), mp_context=ctx) as pool:
+        for done in [pool.submit(report, *f) for f in figures]:
+            done.result()
+
+
 def report(log: Path, out: Path, series: Path) -> None:
     """The flight's figure and summary (:func:`companion.log.report.report`), from the
     series its writer saved (if it did)."""
-    from companion.log.report import report as draw
+    from companion.log.report import report as draw_report
 
-    draw(log, out, series)
+    draw_report(log, out, series)
 
 
 def _fmt(v: Any, spec: str) -> str:

@@ -18,12 +18,12 @@ import select
 import signal
 import socket
 import subprocess
-import sys
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
 from companion.errors import ConfigError
+from companion.flights import launch
 
 STARTUP_S = 30.0
 ERROR_LINES = 3  # the companion's last lines that explain a failed flight
@@ -89,7 +89,6 @@ def fly_mode(
     ``ok`` true, or ``{"ok": False, "error": ...}`` naming why. Each line the companion
     prints goes to ``on_line``.
     """
-    env = dict(os.environ, OPENBLAS_NUM_THREADS="1", PYTHONUNBUFFERED="1")
     common = common_args(realtime, signing_key, cpus)
     result_file = out / f"{mode}.result.json"
     result_file.unlink(missing_ok=True)
@@ -101,25 +100,18 @@ def fly_mode(
     with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as sock:
         sock.bind(("127.0.0.1", 0))
         port = sock.getsockname()[1]
-        plant = subprocess.Popen(
-            _plant_args(scenario, mode, sock.fileno(), common),
-            stdout=subprocess.PIPE,
-            stderr=subprocess.PIPE,
-            text=True,
-            env=env,
-            pass_fds=(sock.fileno(),),
+        plant = launch.start(
+            "sitl.cli", _plant_args(scenario, mode, common), pass_fd=(sock.fileno(), 1)
         )
     _pin(plant, None if cpus is None else cpus[0])
-    companion: subprocess.Popen[str] | None = None
+    companion: launch.Child | None = None
     last: collections.deque[str] = collections.deque(maxlen=ERROR_LINES)
     try:
-        companion = subprocess.Popen(
+        companion = launch.start(
+            "companion.cli.companion",
             _companion_args(scenario, out, mode, port, common, figure_series),
-            stdin=subprocess.PIPE,
-            stdout=subprocess.PIPE,
-            stderr=subprocess.STDOUT,
-            text=True,
-            env=env,
+            stdin=True,
+            stderr_to_stdout=True,
         )
         _pin(companion, None if cpus is None else cpus[1])
         if plant_port(plant) != port:
@@ -165,7 +157,7 @@ def common_args(realtime: bool, signing_key: str | None, cpus: tuple[int, int] |
     return common
 
 
-def _go(companion: subprocess.Popen[str]) -> None:
+def _go(companion: launch.Child) -> None:
     """Tell a companion started with ``--wait-for-plant`` that the plant listens."""
     assert companion.stdin is not None
     with contextlib.suppress(BrokenPipeError):  # it exited already: its output says why
@@ -173,16 +165,17 @@ def _go(companion: subprocess.Popen[str]) -> None:
         companion.stdin.close()
 
 
-def _pin(proc: subprocess.Popen[str], cpu: int | None) -> None:
+def _pin(proc: launch.Child, cpu: int | None) -> None:
     """Pin a child to ``cpu`` (set from here: ``preexec_fn`` is unsafe with threads)."""
     if cpu is not None:
         with contextlib.suppress(OSError):  # it may have exited already
             os.sched_setaffinity(proc.pid, {cpu})
 
 
-def _plant_args(scenario: Path, mode: str, listen_fd: int, common: list[str]) -> list[str]:
-    """``qball-sitl`` on the bound socket ``listen_fd``; ``nominal`` flies without the faults."""
-    args = [sys.executable, "-m", "sitl", "--listen-fd", str(listen_fd)]
+def _plant_args(scenario: Path, mode: str, common: list[str]) -> list[str]:
+    """``qball-sitl``'s arguments, on the socket handed down (``--listen-fd``, its number
+    in the plant set by :func:`launch.start`); ``nominal`` flies without the faults."""
+    args = ["--listen-fd", "-1"]
     args += ["--scenario", str(scenario), *common]
     if mode == "nominal":
         args.append("--no-faults")
@@ -197,10 +190,9 @@ def _companion_args(
     common: list[str],
     figure_series: Path | None = None,
 ) -> list[str]:
-    """``qball-companion`` against the plant, recording ``DIR/<mode>.mcap``."""
+    """``qball-companion``'s arguments against the plant, recording ``DIR/<mode>.mcap``."""
     series = [] if figure_series is None else ["--figure-series", str(figure_series)]
     return [
-        *(sys.executable, "-m", "companion.cli.companion"),
         *("--plant", f"udpout:127.0.0.1:{plant_port}", "--gcs", "udpin:127.0.0.1:0"),
         "--wait-for-plant",
         *("--scenario", str(scenario), "--mode", mode),
@@ -210,7 +202,7 @@ def _companion_args(
     ]
 
 
-def plant_port(plant: subprocess.Popen[str], startup_s: float = STARTUP_S) -> int:
+def plant_port(plant: launch.Child, startup_s: float = STARTUP_S) -> int:
     """The port the plant bound, from the first line it prints, within ``startup_s``.
 
     The wait is on the pipe (``select``), so a plant that hangs before printing cannot
@@ -229,7 +221,7 @@ def plant_port(plant: subprocess.Popen[str], startup_s: float = STARTUP_S) -> in
     raise ConfigError(f"the plant did not start: {why}")
 
 
-def _reap(*procs: subprocess.Popen[str] | None) -> None:
+def _reap(*procs: launch.Child | None) -> None:
     """Wait for each process (killing one that hangs) and close our ends of its pipes."""
     for proc in procs:
         if proc is None:

@@ -253,7 +253,17 @@ def test_the_writers_figure_series_are_the_logs_own(sitl_factory: Any, tmp_path:
         assert pickle.dumps(mine[key]) == pickle.dumps(read_back[key]), key
     assert set(mine["truth"]) == {1, 2, 3, 4} and len(mine["decisions"]) >= 3
     drawn = report(log, tmp_path / "a", saved)
-    assert Path(drawn["png"]).read_bytes() == Path(report(log, tmp_path / "b")["png"]).read_bytes()
+    png = Path(drawn["png"]).read_bytes()
+    assert png == Path(report(log, tmp_path / "b")["png"]).read_bytes()
+    # As run and demo draw them, once the flights are down: on two forked processes.
+    from companion.cli.run import Figure, draw
+
+    draw([Figure(log, tmp_path / "c", saved), Figure(log, tmp_path / "d", saved)], 2)
+    for folder in ("c", "d"):
+        assert (tmp_path / folder / "run.png").read_bytes() == png
+        assert (tmp_path / folder / "run.summary.json").read_text() == Path(
+            drawn["summary"]
+        ).read_text()
 
 
 def test_replay_restreams_the_telemetry_to_a_ground_station(

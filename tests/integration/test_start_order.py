@@ -25,17 +25,27 @@ def _short(tmp_path: Path) -> Path:
 
 
 def _fly(tmp_path: Path, name: str, delay_s: float, monkeypatch: pytest.MonkeyPatch) -> Any:
-    real = process._plant_args
+    real = process.launch.start
 
-    def late(scenario: Path, mode: str, fd: int, common: list[str]) -> list[str]:
-        args = real(scenario, mode, fd, common)
+    def late(program: str, argv: list[str], **kwargs: Any) -> Any:
+        """The plant as a process of its own that sleeps ``delay_s`` before it starts."""
+        if program != "sitl.cli":
+            return real(program, argv, **kwargs)
+        fd, index = kwargs["pass_fd"]
+        argv = [*argv[:index], str(fd), *argv[index + 1 :]]
         code = (
             f"import runpy, sys, time; time.sleep({delay_s}); sys.argv = ['sitl', *sys.argv[1:]]; "
             "runpy.run_module('sitl', run_name='__main__')"
         )
-        return [sys.executable, "-c", code, *args[3:]]  # args[:3]: python -m sitl
+        return subprocess.Popen(
+            [sys.executable, "-c", code, *argv],
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            text=True,
+            pass_fds=(fd,),
+        )
 
-    monkeypatch.setattr(process, "_plant_args", late)
+    monkeypatch.setattr(process.launch, "start", late)
     out = tmp_path / name
     out.mkdir()
     record = process.fly_mode(_short(tmp_path), out, "nominal")

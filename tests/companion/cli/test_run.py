@@ -136,7 +136,8 @@ def test_each_figure_is_drawn_from_its_own_flights_saved_series(
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
     """Every flight is given a series file of its own, and its figure is drawn from that
-    file, while it is there (two scenarios, two modes each: four files); none is left."""
+    file, while it is there (two scenarios, two modes each: four files); none is left.
+    (``draw`` itself, on forked processes: tests/integration/test_log.py.)"""
     from companion.cli import run
 
     given: dict[tuple[str, str], Path] = {}
@@ -153,7 +154,8 @@ def test_each_figure_is_drawn_from_its_own_flights_saved_series(
         drawn.append((log, series, series.read_bytes()))
 
     monkeypatch.setattr(run, "fly_mode", fly_mode)
-    monkeypatch.setattr(run, "report", report)
+    # Once every flight is down (the series all there); in this process, to count them.
+    monkeypatch.setattr(run, "draw", lambda figures, cpus: [report(*f) for f in figures])
     monkeypatch.setattr(run, "table", lambda results: "")
     modes = ["nominal", "ftc"]
     jobs = [run.Job(find(name), tmp_path / name, modes) for name in ("paper-lab", "saturating")]

@@ -1,0 +1,93 @@
+"""The launch server: the programs forked from it behave as the console scripts would."""
+
+from __future__ import annotations
+
+import os
+import signal
+import socket
+import subprocess
+from pathlib import Path
+
+import pytest
+
+from companion import scenario as scenario_mod
+from companion.flights import launch
+
+LISTEN = ["--listen", "udpin:127.0.0.1:0", "--lockstep"]
+
+
+def test_a_programs_exit_code_and_output_come_back() -> None:
+    with launch.start("sitl.cli", ["--help"]) as ok:
+        assert ok.wait(30) == 0 and "usage: qball-sitl" in ok.stdout.read()
+    with launch.start("sitl.cli", ["--no-such-option"]) as bad:
+        assert bad.wait(30) == 2 and bad.stderr is not None
+        assert "unrecognized arguments: --no-such-option" in bad.stderr.read()
+
+
+def test_a_user_error_is_one_line_on_stderr() -> None:
+    with launch.start("sitl.cli", [*LISTEN, "--scenario", "/nonexistent/scenario.toml"]) as child:
+        out, err = child.communicate()
+    assert child.returncode == 2 and out == ""
+    assert err.startswith("qball-sitl: error:") and len(err.strip().splitlines()) == 1
+
+
+def test_the_child_is_a_process_of_its_own_that_signals_reach() -> None:
+    with launch.start("sitl.cli", LISTEN) as plant:
+        assert "listening on udpin:127.0.0.1:" in plant.stdout.readline()
+        assert plant.pid != os.getpid() and Path(f"/proc/{plant.pid}").exists()
+        assert plant.poll() is None
+        with pytest.raises(subprocess.TimeoutExpired):
+            plant.wait(0.05)
+        plant.terminate()  # the plant stops on SIGTERM as qball-sitl does: code 0
+        assert plant.wait(30) == 0 and plant.stderr is not None
+        assert "stopped after 0 steps" in plant.stderr.read()
+    with launch.start("sitl.cli", LISTEN) as killed:
+        killed.stdout.readline()
+        killed.kill()
+        assert killed.wait(30) == -signal.SIGKILL
+
+
+def test_the_child_runs_in_the_callers_folder(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    (tmp_path / "here.toml").write_text(scenario_mod.find("paper-lab").read_text())
+    monkeypatch.chdir(tmp_path)
+    with launch.start("sitl.cli", [*LISTEN, "--scenario", "here.toml"]) as plant:
+        assert "scenario paper-lab" in plant.stdout.readline()
+        plant.terminate()
+
+
+def test_a_socket_handed_down_is_the_one_the_plant_listens_on() -> None:
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as sock:
+        sock.bind(("127.0.0.1", 0))
+        port = sock.getsockname()[1]
+        plant = launch.start("sitl.cli", ["--listen-fd", "-1"], pass_fd=(sock.fileno(), 1))
+    with plant:
+        assert f"udpin:127.0.0.1:{port} " in plant.stdout.readline()
+        plant.terminate()
+
+
+def test_stdin_is_the_callers_pipe() -> None:
+    with launch.start(
+        "companion.cli.companion", ["--wait-for-plant"], stdin=True, stderr_to_stdout=True
+    ) as companion:
+        assert companion.stdin is not None and companion.stderr is None
+        companion.stdin.close()  # closed before "go": the companion stops in one line
+        out = companion.stdout.read()
+        assert companion.wait(30) == 2
+    assert out.strip() == (
+        "qball-companion: error: --wait-for-plant: stdin closed before the plant was ready"
+    )
+
+
+def test_only_the_servers_programs_run_and_a_dead_server_is_replaced() -> None:
+    with pytest.raises(ValueError, match="not one of the launch server's programs"):
+        launch.start("os", [])
+    launch.warm()
+    server = launch._server
+    assert server is not None
+    server.proc.kill()
+    server.proc.wait()
+    with launch.start("sitl.cli", ["--help"]) as child:
+        assert child.wait(30) == 0
+    assert launch._server is not server
