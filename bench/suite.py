@@ -29,6 +29,7 @@ from typing import Any
 
 import campaign_throughput
 import companion_bench
+import demo_time
 import fdd_bench
 import peer_rotorpy
 import planning_bench
@@ -161,6 +162,15 @@ def campaigns(reps: int) -> list[Figure]:
     ]  # fmt: skip
 
 
+def demo(reps: int) -> list[Figure]:
+    times = demo_time.measure(reps)["qball-ftc demo"]
+    return [
+        _fig("qball-ftc demo wall time", statistics.median(times), "s", "<= 20",
+             f"[{min(times):.1f}, {max(times):.1f}]",
+             "3 scenarios x 4 modes, then the 12 figures, timed from outside")
+    ]  # fmt: skip
+
+
 SECTIONS: dict[str, Callable[[argparse.Namespace], list[Figure]]] = {
     "wire": lambda a: wire(a.reps),
     "peer": lambda a: peer(a.reps),
@@ -169,6 +179,7 @@ SECTIONS: dict[str, Callable[[argparse.Namespace], list[Figure]]] = {
     "planner": lambda a: planner(a.reps),
     "scaling": lambda a: scale(a.reps, a.long),
     "campaign": lambda a: campaigns(a.reps),
+    "demo": lambda a: demo(a.reps),
 }
 
 

@@ -5,13 +5,19 @@ from __future__ import annotations
 import argparse
 import sys
 
-from companion.cli import bench, campaign, log, plan, run
 from companion.cli.args import Parser, join_negative_values
 from companion.cli.leave import run_and_leave
 from companion.errors import ConfigError, InfeasibleError
+from companion.flights import launch
+
+FLYING_HERE = ("run", "demo", "campaign")  # commands whose flights fork from the launch server
 
 
 def build_parser() -> argparse.ArgumentParser:
+    # The commands (numpy and the rest, 0.16 s) are imported here, not with this module:
+    # see entry().
+    from companion.cli import bench, campaign, log, plan, run
+
     p = Parser(
         prog="qball-ftc",
         description="Active fault-tolerant control of a Qball-X4 "
@@ -40,7 +46,12 @@ def main(argv: list[str] | None = None) -> int:
 
 
 def entry() -> None:
-    """The console script: :func:`main`, then out without the teardown."""
+    """The console script: :func:`main`, then out without the teardown. A command that
+    flies here (not a campaign on a cluster) starts the launch server first, so that the
+    flights' programs are imported while this process imports its own."""
+    argv = sys.argv[1:]
+    if argv[:1] and argv[0] in FLYING_HERE and "--scheduler" not in argv:
+        launch.warm()
     run_and_leave(main)
 
 
