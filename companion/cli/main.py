@@ -52,7 +52,15 @@ def entry() -> None:
     argv = sys.argv[1:]
     if argv[:1] and argv[0] in FLYING_HERE and "--scheduler" not in argv:
         launch.warm()
-    run_and_leave(main)
+    run_and_leave(_main_and_close)
+
+
+def _main_and_close() -> int:
+    """:func:`main`, then the launch server stopped and waited for (``launch.close``)."""
+    try:
+        return main()
+    finally:
+        launch.close()
 
 
 if __name__ == "__main__":

@@ -143,6 +143,17 @@ def warm() -> None:
             _server = _Server()
 
 
+def close() -> None:
+    """Stop the launch server, if one runs, and wait for it: its children's resource use
+    (``RUSAGE_CHILDREN``: memory, CPU) then counts as this process's, as it did when this
+    process started them itself. A command calls it before it leaves without teardown."""
+    with _server_lock:
+        global _server
+        if _server is not None:
+            _server.close()
+            _server = None
+
+
 class _Server:
     """The command's side of the launch server: its process and its socket."""
 
@@ -334,3 +345,4 @@ def _child(request: dict[str, Any], stdio: list[int], passed: int | None) -> NoR
 
 if __name__ == "__main__":
     serve(socket.socket(fileno=int(sys.argv[1])))
+    os._exit(0)  # nothing to flush: no interpreter teardown for the command to wait for

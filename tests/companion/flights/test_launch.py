@@ -91,3 +91,14 @@ def test_only_the_servers_programs_run_and_a_dead_server_is_replaced() -> None:
     with launch.start("sitl.cli", ["--help"]) as child:
         assert child.wait(30) == 0
     assert launch._server is not server
+
+
+def test_close_stops_the_server_and_waits_for_it() -> None:
+    """A command calls it before it leaves: its flights' resource use is then its own."""
+    launch.warm()
+    server = launch._server
+    assert server is not None and server.alive()
+    launch.close()
+    assert server.proc.returncode == 0 and launch._server is None
+    with launch.start("sitl.cli", ["--help"]) as child:  # and the next flight starts anew
+        assert child.wait(30) == 0
