@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 
 from companion.cli.args import Parser, join_negative_values
@@ -49,6 +50,7 @@ def entry() -> None:
     """The console script: :func:`main`, then out without the teardown. A command that
     flies here (not a campaign on a cluster) starts the launch server first, so that the
     flights' programs are imported while this process imports its own."""
+    os.environ.setdefault(launch.BLAS_THREADS, "1")  # before numpy: no BLAS threads here
     argv = sys.argv[1:]
     if argv[:1] and argv[0] in FLYING_HERE and "--scheduler" not in argv:
         launch.warm()

@@ -44,6 +44,9 @@ class FlightBars:
         prints."""
         from tqdm import tqdm
 
+        # No monitor thread (it only paces bars that are not updated): the command forks
+        # its figures' processes once the flights are down (cli/run.py, draw).
+        tqdm.monitor_interval = 0
         bar = tqdm(
             total=round(duration_s, 3),
             desc=f"{label:<11}",

@@ -225,7 +225,8 @@ def draw(figures: list[Figure], cpus: int) -> None:
     Each is 0.33 s of CPU: drawn while the next flight flies, it took as much from that
     flight (whose plant and companion poll on both CPUs), and the demo's twelve cost it
     4.8 s (docs/BENCHMARKS.md, issue 13's eighteenth session). The drawing processes are
-    forked from this one, with pyplot imported and no other thread left."""
+    forked from this one, with pyplot imported and no other thread left (the flights'
+    thread and pyplot's import joined, tqdm without its monitor, one BLAS thread)."""
     if len(figures) < 2 or cpus < 2:
         for f in figures:
             report(*f)

@@ -7,11 +7,13 @@ of a command starts a launch server (``python -m companion.flights.launch``), wh
 imports both programs (:data:`PROGRAMS`, by name: they are run, not used) and then, for
 each process asked of it, forks a child (~5 ms) that takes the stdin, stdout, stderr,
 working folder and environment it was sent and runs the program's ``main(argv)`` with
-the arguments its console script would have had. The server reaps its children and
-sends each one's exit status back on the child's own pipe, so a :class:`Child` is
-driven as :class:`subprocess.Popen` drives a process (a pid to pin and signal, an exit
-code). The server ignores Ctrl-C (the children get it) and leaves when the command does
-(its socket closes).
+the arguments its console script would have had (and the environment variables the
+programs set when imported). The server reaps its children and sends each one's exit
+status back on the child's own pipe, and with the pid a pidfd (Linux), so a
+:class:`Child` is driven as :class:`subprocess.Popen` drives a process (a pid to pin,
+signals that never reach another process that took the pid, an exit code). The server
+ignores Ctrl-C (the children get it) and leaves when the command does (its socket
+closes); a child outlives it, its exit code then lost (counted 1).
 """
 
 from __future__ import annotations
@@ -29,6 +31,7 @@ import struct
 import subprocess
 import sys
 import threading
+import time
 import traceback
 from typing import IO, Any, NoReturn
 
@@ -53,6 +56,7 @@ class Child:
     def __init__(
         self,
         pid: int,
+        pidfd: int | None,
         status_fd: int,
         stdin: IO[str] | None,
         stdout: IO[str],
@@ -61,7 +65,8 @@ class Child:
         self.pid = pid
         self.stdin, self.stdout, self.stderr = stdin, stdout, stderr
         self.returncode: int | None = None
-        self._status = status_fd
+        self._pidfd = pidfd  # signals reach this process, never one that took its pid after it
+        self._status: int | None = status_fd
 
     def poll(self) -> int | None:
         return self._collect(0.0)
@@ -74,18 +79,41 @@ class Child:
 
     def _collect(self, timeout: float | None) -> int | None:
         """The exit code, once the server has sent it (waiting up to ``timeout``)."""
-        if self.returncode is None:
+        if self.returncode is not None:
+            return self.returncode
+        deadline = None if timeout is None else time.monotonic() + timeout
+        if self._status is not None:
             ready, _, _ = select.select([self._status], [], [], timeout)
-            if ready:
-                data = os.read(self._status, _STATUS.size)
-                os.close(self._status)
-                # Nothing sent: the server died before the child; count it a failure.
-                self.returncode = _STATUS.unpack(data)[0] if len(data) == _STATUS.size else 1
-        return self.returncode
+            if not ready:
+                return None
+            data = os.read(self._status, _STATUS.size)
+            os.close(self._status)
+            self._status = None
+            if len(data) == _STATUS.size:
+                return self._ended(_STATUS.unpack(data)[0])
+        # The server died first: the code is lost. The child has ended (counted a failure)
+        # once its pidfd says so.
+        if self._pidfd is not None:
+            left = None if deadline is None else max(deadline - time.monotonic(), 0.0)
+            ready, _, _ = select.select([self._pidfd], [], [], left)
+            if not ready:
+                return None
+        return self._ended(1)
+
+    def _ended(self, code: int) -> int:
+        self.returncode = code
+        if self._pidfd is not None:
+            os.close(self._pidfd)
+            self._pidfd = None
+        return code
 
     def send_signal(self, sig: int) -> None:
-        if self.poll() is None:
-            with contextlib.suppress(ProcessLookupError):  # it ended meanwhile
+        if self.poll() is not None:
+            return
+        with contextlib.suppress(ProcessLookupError):  # it ended meanwhile
+            if self._pidfd is not None:
+                signal.pidfd_send_signal(self._pidfd, sig)
+            else:
                 os.kill(self.pid, sig)
 
     def terminate(self) -> None:
@@ -206,8 +234,13 @@ class _Server:
             }
             fds = [*theirs, *([pass_fd[0]] if pass_fd is not None else [])]
             with self.lock:
-                socket.send_fds(self.sock, [json.dumps(request).encode()], fds)
-                reply = self.sock.recv(4096).decode()
+                try:
+                    socket.send_fds(self.sock, [json.dumps(request).encode()], fds)
+                    msg, pidfds, _, _ = socket.recv_fds(self.sock, 4096, 1)
+                except BaseException:
+                    self.close()  # a reply left unread would answer the next request
+                    raise
+            reply = msg.decode()
             if not reply.isdigit():
                 raise LaunchError(f"launch server: {reply or 'gone'}")
         except BaseException:
@@ -219,8 +252,9 @@ class _Server:
                 os.close(fd)
         return Child(
             int(reply),
+            pidfds[0] if pidfds else None,
             status_r,
-            None if in_w is None else os.fdopen(in_w, "w", buffering=1, encoding="utf-8"),
+            None if in_w is None else os.fdopen(in_w, "w", encoding="utf-8"),
             os.fdopen(out_r, "r", encoding="utf-8"),
             None if err_r is None else os.fdopen(err_r, "r", encoding="utf-8"),
         )
@@ -239,8 +273,11 @@ class _Server:
 def serve(sock: socket.socket) -> None:
     """Import the programs, then fork one child per request until the socket closes."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is for the children
+    before = dict(os.environ)
     for program in PROGRAMS:
         importlib.import_module(program)
+    # What the programs set at import (MAVLINK20, ...): theirs in every child's environment.
+    imported = {k: v for k, v in os.environ.items() if before.get(k) != v}
     gc.freeze()  # the children's collections leave what is imported alone (no copy of it)
     statuses: dict[int, int] = {}  # pid -> the write end of its status pipe
 
@@ -278,19 +315,27 @@ def serve(sock: socket.socket) -> None:
         except OSError as exc:
             pid, reply = -1, f"fork failed ({exc.strerror})"
         if pid == 0:
-            sock.close()
-            for fd in [status_fd, *statuses.values()]:
-                os.close(fd)
-            signal.signal(signal.SIGCHLD, signal.SIG_DFL)
-            signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGCHLD})
-            _child(request, stdio, passed)
+            try:
+                sock.close()
+                for fd in [status_fd, *statuses.values()]:
+                    os.close(fd)
+                signal.signal(signal.SIGCHLD, signal.SIG_DFL)
+                signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGCHLD})
+                _child(request, stdio, passed, imported)
+            finally:
+                os._exit(1)  # never back into this loop
         for fd in received:
             os.close(fd)
+        pidfds = []
         if pid > 0:
             statuses[pid], reply = status_fd, str(pid)
+            with contextlib.suppress(AttributeError, OSError):  # Linux 5.3 and later
+                pidfds.append(os.pidfd_open(pid))  # not reaped yet: SIGCHLD is blocked
         else:
             os.close(status_fd)
-        sock.send(reply.encode())
+        socket.send_fds(sock, [reply.encode()], pidfds)
+        for fd in pidfds:
+            os.close(fd)
         signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGCHLD})
         reap()
 
@@ -307,7 +352,9 @@ def _split(request: dict[str, Any], fds: list[int]) -> tuple[list[int], int, int
     return [stdin, stdout, stderr], status, passed
 
 
-def _child(request: dict[str, Any], stdio: list[int], passed: int | None) -> NoReturn:
+def _child(
+    request: dict[str, Any], stdio: list[int], passed: int | None, imported: dict[str, str]
+) -> NoReturn:
     """In the forked child: its pipes as fds 0-2, its folder and environment, then the
     program's ``main(argv)`` and out with its code, as its console script leaves."""
     code = 1
@@ -320,10 +367,12 @@ def _child(request: dict[str, Any], stdio: list[int], passed: int | None) -> NoR
             os.close(fd)
         sys.stdin = open(0, encoding="utf-8", closefd=False)  # noqa: SIM115
         sys.stdout = open(1, "w", buffering=1, encoding="utf-8", closefd=False)  # noqa: SIM115
-        sys.stderr = open(2, "w", buffering=1, encoding="utf-8", closefd=False)  # noqa: SIM115
+        sys.stderr = open(  # noqa: SIM115
+            2, "w", buffering=1, encoding="utf-8", errors="backslashreplace", closefd=False
+        )
         os.chdir(request["cwd"])
         os.environ.clear()
-        os.environ.update(request["env"], **{BLAS_THREADS: "1"})
+        os.environ.update({**request["env"], **imported, BLAS_THREADS: "1"})
         argv = list(request["argv"])
         if passed is not None:
             argv[request["fd_arg"]] = str(passed)
@@ -340,7 +389,7 @@ def _child(request: dict[str, Any], stdio: list[int], passed: int | None) -> NoR
         for stream in (sys.stdout, sys.stderr):
             with contextlib.suppress(OSError, ValueError):
                 stream.flush()
-        os._exit(code)
+        os._exit(code if isinstance(code, int) else 1)
 
 
 if __name__ == "__main__":

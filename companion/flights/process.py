@@ -233,4 +233,5 @@ def _reap(*procs: launch.Child | None) -> None:
             proc.wait()
         for stream in (proc.stdin, proc.stdout, proc.stderr):
             if stream is not None:
-                stream.close()
+                with contextlib.suppress(OSError):  # stdin of a child gone: "go" unsent
+                    stream.close()

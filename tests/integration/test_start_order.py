@@ -76,3 +76,17 @@ def test_a_companion_told_to_wait_whose_stdin_closes_stops_in_one_line() -> None
     )
     lines = r.stderr.strip().splitlines()
     assert r.returncode == 2 and len(lines) == 1 and "--wait-for-plant" in lines[0], r.stderr
+
+
+def test_a_companion_that_stops_before_go_is_a_failed_flight(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """Its stdin closed under the "go" it was never read: the flight says why, it does not
+    raise (a broken pipe)."""
+    real = process._companion_args
+    monkeypatch.setattr(process, "_companion_args", lambda *a: [*real(*a), "--duration-s", "-1"])
+    record = process.fly_mode(_short(tmp_path), tmp_path, "nominal")
+    assert record["ok"] is False
+    assert record["error"].startswith(
+        "companion exited with 2: qball-companion: error: --duration-s"
+    )

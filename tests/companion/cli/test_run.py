@@ -184,3 +184,26 @@ def test_a_mode_given_twice_is_one_line(capsys: pytest.CaptureFixture[str]) -> N
     assert main(argv) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert err == ["qball-ftc run: error: --mode ftc given twice (each mode writes its own files)"]
+
+
+def test_no_thread_but_the_main_one_is_left_when_the_figures_fork(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """``draw`` forks this process: the flights' thread, pyplot's import and tqdm's monitor
+    (its bars are made even when they are not shown) are gone by then."""
+    import threading
+
+    from companion.cli import run
+
+    before = set(threading.enumerate())  # another test's (a campaign's tqdm monitor)
+    left: list[list[str]] = []
+    monkeypatch.setattr(run, "fly_mode", lambda *a, **k: {"ok": True})
+    monkeypatch.setattr(
+        run,
+        "draw",
+        lambda figures, cpus: left.append([t.name for t in set(threading.enumerate()) - before]),
+    )
+    monkeypatch.setattr(run, "table", lambda results: "")
+    jobs = [run.Job(find("paper-lab"), tmp_path / "lab", ["nominal", "ftc"])]
+    assert run.fly_all(jobs, False, False, None, ()) == 0  # not quiet: the bars are made
+    assert left == [[]]

@@ -6,6 +6,7 @@ import os
 import signal
 import socket
 import subprocess
+import time
 from pathlib import Path
 
 import pytest
@@ -14,6 +15,10 @@ from companion import scenario as scenario_mod
 from companion.flights import launch
 
 LISTEN = ["--listen", "udpin:127.0.0.1:0", "--lockstep"]
+
+
+def _stdio(pid: int) -> list[str]:
+    return [os.readlink(f"/proc/{pid}/fd/{fd}") for fd in (0, 1, 2)]
 
 
 def test_a_programs_exit_code_and_output_come_back() -> None:
@@ -51,6 +56,7 @@ def test_the_child_runs_in_the_callers_folder(
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
     (tmp_path / "here.toml").write_text(scenario_mod.find("paper-lab").read_text())
+    launch.warm()  # the server is up elsewhere before the caller moves
     monkeypatch.chdir(tmp_path)
     with launch.start("sitl.cli", [*LISTEN, "--scenario", "here.toml"]) as plant:
         assert "scenario paper-lab" in plant.stdout.readline()
@@ -72,6 +78,13 @@ def test_stdin_is_the_callers_pipe() -> None:
         "companion.cli.companion", ["--wait-for-plant"], stdin=True, stderr_to_stdout=True
     ) as companion:
         assert companion.stdin is not None and companion.stderr is None
+        pipe_in = f"pipe:[{os.fstat(companion.stdin.fileno()).st_ino}]"
+        pipe_out = f"pipe:[{os.fstat(companion.stdout.fileno()).st_ino}]"
+        wanted = [pipe_in, pipe_out, pipe_out]  # stderr to stdout: one pipe
+        deadline = time.monotonic() + 30  # generous: until the child has set its fds up
+        while _stdio(companion.pid) != wanted and time.monotonic() < deadline:
+            time.sleep(0.01)
+        assert _stdio(companion.pid) == wanted
         companion.stdin.close()  # closed before "go": the companion stops in one line
         out = companion.stdout.read()
         assert companion.wait(30) == 2
@@ -102,3 +115,31 @@ def test_close_stops_the_server_and_waits_for_it() -> None:
     assert server.proc.returncode == 0 and launch._server is None
     with launch.start("sitl.cli", ["--help"]) as child:  # and the next flight starts anew
         assert child.wait(30) == 0
+
+
+def test_the_child_has_the_callers_environment(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """Set after the server started: the companion keeps its design where it says."""
+    launch.warm()
+    monkeypatch.setenv("QBALL_FTC_CACHE", str(tmp_path / "cache"))
+    with launch.start(
+        "companion.cli.companion", ["--wait-for-plant"], stdin=True, stderr_to_stdout=True
+    ) as companion:
+        assert companion.stdin is not None
+        companion.stdin.close()  # it designs, then stops: no plant
+        assert companion.wait(120) == 2
+    assert any((tmp_path / "cache").iterdir())
+
+
+def test_a_child_outlives_a_dead_server_and_signals_still_reach_it() -> None:
+    """The exit code is lost with the server (counted 1), not the child: its pidfd."""
+    with launch.start("sitl.cli", LISTEN) as plant:
+        assert "listening" in plant.stdout.readline()
+        server = launch._server
+        assert server is not None
+        server.proc.kill()
+        server.proc.wait()
+        assert plant.poll() is None and Path(f"/proc/{plant.pid}").exists()
+        plant.kill()
+        assert plant.wait(30) == 1
