@@ -155,20 +155,16 @@ def start(
     index)``: ``fd`` goes to the child too, and ``argv[index]`` becomes its number there."""
     if program not in PROGRAMS:
         raise ValueError(f"{program}: not one of the launch server's programs")
+    return warm().start(program, argv, stdin, stderr_to_stdout, pass_fd)
+
+
+def warm() -> _Server:
+    """The launch server, started now (its imports) if it is not running yet."""
     with _server_lock:
         global _server
         if _server is None or not _server.alive():
             _server = _Server()
-        server = _server
-    return server.start(program, argv, stdin, stderr_to_stdout, pass_fd)
-
-
-def warm() -> None:
-    """Start the launch server now (its imports) if it is not running yet."""
-    with _server_lock:
-        global _server
-        if _server is None or not _server.alive():
-            _server = _Server()
+        return _server
 
 
 def close() -> None:
