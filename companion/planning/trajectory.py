@@ -77,7 +77,7 @@ def rest_to_rest_trajectory(
     start_xyz: np.ndarray, goal_xyz: np.ndarray, t0_s: float, duration_s: float
 ) -> Trajectory:
     """(48)/(A.1) on every axis: ``F(t) = F0 + (F_f - F0) s(t / t_f)``."""
-    s = rest_to_rest(4).coef
+    s = np.asarray(rest_to_rest(4).coef, float)
     start = np.asarray(start_xyz, float)
     delta = np.asarray(goal_xyz, float) - start
     coeffs = np.outer(s, delta)
