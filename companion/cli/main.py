@@ -41,6 +41,9 @@ def main(argv: list[str] | None = None) -> int:
         kind = "infeasible" if isinstance(exc, InfeasibleError) else "error"
         print(f"qball-ftc {args.command}: {kind}: {exc}", file=sys.stderr)
         return 2 if kind == "error" else 1
+    except launch.LaunchError as exc:  # the flights' processes could not be started
+        print(f"qball-ftc {args.command}: error: {exc}", file=sys.stderr)
+        return 1
     except KeyboardInterrupt:  # the children got it too, and have stopped
         print(f"qball-ftc {args.command}: interrupted", file=sys.stderr)
         return 130

@@ -233,12 +233,16 @@ class _Server:
                 try:
                     socket.send_fds(self.sock, [json.dumps(request).encode()], fds)
                     msg, pidfds, _, _ = socket.recv_fds(self.sock, 4096, 1)
-                except BaseException:
+                except BaseException as exc:
                     self.close()  # a reply left unread would answer the next request
-                    raise
+                    if isinstance(exc, OSError):
+                        msg = b""
+                    else:
+                        raise
             reply = msg.decode()
             if not reply.isdigit():
-                raise LaunchError(f"launch server: {reply or 'gone'}")
+                gone = f"it stopped before it started {program} (its own error, if any, is above)"
+                raise LaunchError(f"launch server: {reply or gone}")
         except BaseException:
             for fd in ours:
                 os.close(fd)

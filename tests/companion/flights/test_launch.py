@@ -6,6 +6,7 @@ import os
 import signal
 import socket
 import subprocess
+import sys
 import time
 from pathlib import Path
 
@@ -143,3 +144,27 @@ def test_a_child_outlives_a_dead_server_and_signals_still_reach_it() -> None:
         assert plant.poll() is None and Path(f"/proc/{plant.pid}").exists()
         plant.kill()
         assert plant.wait(30) == 1
+
+
+def test_a_server_that_cannot_import_its_programs_is_one_line(tmp_path: Path) -> None:
+    """A broken install (here a ``sitl`` that fails to import, found first from the
+    folder): the server's own error, then one line from the command, no traceback of it."""
+    (tmp_path / "sitl").mkdir()
+    (tmp_path / "sitl" / "__init__.py").write_text("")
+    (tmp_path / "sitl" / "cli.py").write_text("raise ImportError('broken install')\n")
+    cmd = ["-m", "companion.cli.main", "run", "--scenario", "paper-lab", "--out", "out"]
+    proc = subprocess.run(
+        [sys.executable, *cmd, "--quiet"],
+        cwd=tmp_path,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert proc.returncode == 1
+    lines = proc.stderr.strip().splitlines()
+    assert lines[-1] == (
+        "qball-ftc run: error: launch server: it stopped before it started sitl.cli "
+        "(its own error, if any, is above)"
+    )
+    assert "ImportError: broken install" in proc.stderr  # the server's traceback
+    assert "companion/cli/run.py" not in proc.stderr  # none of the command's own
