@@ -65,20 +65,30 @@ def test_the_enclosure_bounds_the_true_range_and_what_extrema_computes() -> None
 
 
 def _missed_extremum_rows(bounds: planner._Bounds, limits: Limits) -> tuple[np.ndarray, float]:
-    """A degree-35 row (a stop's yaw pair) whose interior minimum at tau 0.93 the roots
-    miss, its computed maximum just under motor 1's bound, among constant rows in the
-    middle of their ranges; and its sampled excess, more than the computed one."""
+    """A degree-35 row whose interior minimum the roots miss (negated: a missed maximum),
+    its computed maximum just under motor 1's bound, among constant rows in the middle of
+    their ranges; and its sampled excess, more than the computed one. The row is the one
+    of the first 60 random stops whose roots miss most: which row that is depends on the
+    machine's LAPACK kernels (an Intel Xeon's missed stop 37's yaw pair at tau 0.93, an
+    AMD EPYC's finds that one and misses others)."""
     rng = np.random.default_rng(1)
-    for _ in range(37):
+    misses = []
+    for _ in range(60):
         stop_rows, _ = _stop_rows(rng, limits)
+        e, ext = enclosure(stop_rows), extrema(stop_rows)
+        misses += [
+            (float(m), row) for m, row in zip(ext.min_value - e.sampled_lo, stop_rows, strict=True)
+        ]
+    miss, missed = max(misses, key=lambda m: m[0])
+    assert miss > 1e-6  # the roots miss a minimum the samples see
     rows = np.zeros((12, stop_rows.shape[1]))
     for r in range(12):  # constants in the middle of their ranges
         js = np.flatnonzero(r == bounds.ROW)
         hi = min(bounds.bound[j] for j in js if bounds.SIGN[j] > 0)
         lo = max(-bounds.bound[j] for j in js if bounds.SIGN[j] < 0)
         rows[r, 0] = 0.5 * (hi + lo)
-    rows[0] = -stop_rows[8]
-    rows[0, 0] += bounds.bound[0] + 0.06524 - 0.0001  # its maximum just under motor 1's bound
+    rows[0] = -missed
+    rows[0, 0] += bounds.bound[0] - 0.0001 - extrema(rows[:1]).max_value[0]  # just under it
     return rows, (enclosure(rows).sampled_hi[0] - bounds.bound[0]) / bounds.scale[0]
 
 
@@ -99,8 +109,8 @@ def test_a_sign_only_answer_takes_the_roots_word_over_the_samples() -> None:
 
 
 def test_a_row_whose_extremum_extrema_misses_is_not_left_out() -> None:
-    """A degree-35 row (a stop's yaw pair) whose interior minimum at tau 0.93 the roots
-    miss: its samples show more than its computed extrema. A constant row whose excess
+    """A degree-35 row whose interior extremum the roots miss: its samples show more than
+    its computed extrema. A constant row whose excess
     lies in between holds the worst excess of the full computation; the shortcut must
     not leave it out on the samples' word (found by review)."""
     limits = replace(POST, yaw_shift_max=0.001, grace_s=0.2)
