@@ -233,12 +233,12 @@ class _Server:
                 try:
                     socket.send_fds(self.sock, [json.dumps(request).encode()], fds)
                     msg, pidfds, _, _ = socket.recv_fds(self.sock, 4096, 1)
-                except BaseException as exc:
+                except OSError:  # the server is gone: said below
+                    self.close()
+                    msg = b""
+                except BaseException:
                     self.close()  # a reply left unread would answer the next request
-                    if isinstance(exc, OSError):
-                        msg = b""
-                    else:
-                        raise
+                    raise
             reply = msg.decode()
             if not reply.isdigit():
                 gone = f"it stopped before it started {program} (its own error, if any, is above)"
