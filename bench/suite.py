@@ -5,7 +5,8 @@ Flights and whole commands are repeated (3 times, 1 with ``--quick``) and report
 the median with [min, max]; per-call figures (the core step, the estimator, the planner)
 are the median of thousands of calls with their p99. Each comparison is a ratio of two
 things measured in the same run. Writes ``DIR/BENCHMARKS-SUITE.md`` (the table and the
-machine) and ``DIR/benchmarks.json`` (the figures), after every section.
+machine, and the machine's pace before and after each section: ``bench/_pace.py``) and
+``DIR/benchmarks.json`` (the figures), after every section.
 
     OPENBLAS_NUM_THREADS=1 python -m bench [--out out/bench] [--quick] [--only NAME,...]
 
@@ -27,6 +28,7 @@ from importlib import metadata
 from pathlib import Path
 from typing import Any
 
+import _pace
 import campaign_throughput
 import companion_bench
 import demo_time
@@ -219,7 +221,12 @@ def _number(v: float) -> str:
     return f"{v:.3g}"
 
 
-def markdown(results: dict[str, list[Figure]], info: dict[str, Any], argv: list[str]) -> str:
+def markdown(
+    results: dict[str, list[Figure]],
+    info: dict[str, Any],
+    argv: list[str],
+    pace: dict[str, list[float]] | None = None,
+) -> str:
     lines = [
         "# Benchmark suite",
         "",
@@ -237,6 +244,18 @@ def markdown(results: dict[str, list[Figure]], info: dict[str, Any], argv: list[
             lines.append(
                 f"| {section} | {f['name']} | {value} | {f['aim']} | {f['spread']} | {f['what']} |"
             )
+    if pace:
+        lines += [
+            "",
+            f"The machine's pace: `bench/_pace.py` ({_pace.CALLS:,} small numpy calls and plain "
+            "arithmetic, median of 5) timed before and after each section. A section whose two "
+            "differ, or that differs from the others, ran while the machine changed speed: its "
+            "figures do not compare with the others' (its ratios, measured inside it, still do).",
+            "",
+            "| section | pace before | pace after |",
+            "| --- | --- | --- |",
+            *(f"| {name} | {b:.1f} ms | {a:.1f} ms |" for name, (b, a) in pace.items()),
+        ]
     return "\n".join(lines) + "\n"
 
 
@@ -264,19 +283,25 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     info = machine()
     results: dict[str, list[Figure]] = {}
+    pace: dict[str, list[float]] = {}
     for name in chosen:
+        before = _pace.pace_ms()
         t0 = time.perf_counter()
         results[name] = SECTIONS[name](args)
         print(f"{name}: {time.perf_counter() - t0:.0f} s", file=sys.stderr, flush=True)
-        _write(args.out, results, info, argv)  # a later section's crash loses no figure
-    print(markdown(results, info, argv))
+        pace[name] = [before, _pace.pace_ms()]
+        _write(args.out, results, info, argv, pace)  # a later section's crash loses no figure
+    print(markdown(results, info, argv, pace))
     return 0
 
 
 def _write(
-    out: Path, results: dict[str, list[Figure]], info: dict[str, Any], argv: list[str]
+    out: Path,
+    results: dict[str, list[Figure]],
+    info: dict[str, Any],
+    argv: list[str],
+    pace: dict[str, list[float]],
 ) -> None:
-    (out / "benchmarks.json").write_text(
-        json.dumps({"machine": info, "argv": argv, "results": results}, indent=1) + "\n"
-    )
-    (out / "BENCHMARKS-SUITE.md").write_text(markdown(results, info, argv))
+    data = {"machine": info, "argv": argv, "results": results, "pace_ms": pace}
+    (out / "benchmarks.json").write_text(json.dumps(data, indent=1) + "\n")
+    (out / "BENCHMARKS-SUITE.md").write_text(markdown(results, info, argv, pace))

@@ -30,6 +30,9 @@ def test_a_section_writes_its_figures_as_a_table_and_as_json(tmp_path: Path) -> 
     table = (tmp_path / "BENCHMARKS-SUITE.md").read_text()
     assert "| estimator | FDD step vs plain filterpy (one call per sigma point) |" in table
     assert f"python -m bench --out {tmp_path}" in table  # the command that produced it
+    before, after = data["pace_ms"]["estimator"]  # the machine's pace around the section
+    assert 0 < before < 10_000 and 0 < after < 10_000
+    assert f"| estimator | {before:.1f} ms | {after:.1f} ms |" in table
 
 
 @pytest.mark.parametrize(
