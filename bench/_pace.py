@@ -31,7 +31,9 @@ def _work() -> float:
 
 
 def pace_ms(reps: int = 5) -> float:
-    """The median time of the work over ``reps`` runs [ms]."""
+    """The median time of the work over ``reps`` runs [ms], after one untimed (the first
+    run of a process can take twice as long)."""
+    _work()
     times = []
     for _ in range(reps):
         t0 = time.perf_counter()
