@@ -225,7 +225,7 @@ def markdown(
     results: dict[str, list[Figure]],
     info: dict[str, Any],
     argv: list[str],
-    pace: dict[str, list[float]] | None = None,
+    pace: dict[str, list[float]],
 ) -> str:
     lines = [
         "# Benchmark suite",
@@ -244,7 +244,7 @@ def markdown(
             lines.append(
                 f"| {section} | {f['name']} | {value} | {f['aim']} | {f['spread']} | {f['what']} |"
             )
-    if pace:
+    if pace:  # the sections done so far
         lines += [
             "",
             f"The machine's pace: `bench/_pace.py` ({_pace.CALLS:,} small numpy calls and plain "
