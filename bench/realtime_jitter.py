@@ -3,8 +3,15 @@
 wall clock at sending). Percentiles over every interval, and the gaps over 10 ms.
 
     OPENBLAS_NUM_THREADS=1 python bench/realtime_jitter.py [--duration-s 60] [--baseline CHECKOUT]
+        [--probe]
 
-``--baseline`` flies another checkout first, then this one: before and after.
+``--baseline`` flies another checkout first, then this one: before and after. ``--probe``
+runs the machine's stall probe (``bench/_stall_probe.py``) on every CPU beside the flight
+and names, for each gap, how long each CPU ran nothing of the probe's within it. The
+probe runs at real-time priority, so nothing of the flight's can hold it off: such a stall
+is time the CPU was not there (the host ran something else). The flight's two processes
+wait on each other, so a stall of either CPU holds the flight up; a gap that, less the
+longest stall within it, is under 10 ms was the machine's.
 """
 
 from __future__ import annotations
@@ -18,6 +25,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from _stall_probe import Probes, Stall, overlap_ms
 from run_speed import scenario_for
 
 from companion.log.reader import messages
@@ -36,35 +44,65 @@ def sent_ns(log: Path) -> np.ndarray:
     return np.array(t_ns, dtype=np.int64)
 
 
-def stalls(log: Path, t_ns: np.ndarray) -> list[str]:
-    """Each gap over 10 ms: when it began (s into the flight) and the decisions logged
-    within 50 ms before it ended (what the loop was busy with)."""
+def stalls(
+    log: Path, t_ns: np.ndarray, machine: dict[int, list[Stall]] | None = None
+) -> tuple[list[str], int]:
+    """Each gap over 10 ms: when it began (s into the flight), the decisions logged within
+    50 ms before it ended (what the loop was busy with) and, with the probes' ``machine``
+    stalls per CPU, how much of it each CPU stalled; and how many gaps were the machine's
+    (less the longest stall of a CPU within it, under 10 ms)."""
     decisions = [
         (m.log_ns, m.json().get("kind", "?")) for m in messages(log, ("/companion/decision",))
     ]
-    out = []
+    out, machines = [], 0
     for k in np.flatnonzero(np.diff(t_ns) > GAP_MS * 1e6):
-        start, end = t_ns[k], t_ns[k + 1]
+        start, end = int(t_ns[k]), int(t_ns[k + 1])
         busy = [kind for t, kind in decisions if start - 50_000_000 <= t <= end]
-        out.append(
-            f"{(start - t_ns[0]) / 1e9:.2f} s: {(end - start) / 1e6:.1f} ms"
-            + (f" ({', '.join(busy)})" if busy else "")
-        )
-    return out
+        line = f"{(start - t_ns[0]) / 1e9:.2f} s: {(end - start) / 1e6:.1f} ms"
+        line += f" ({', '.join(busy)})" if busy else ""
+        if machine:
+            seen = {cpu: overlap_ms(s, start, end) for cpu, s in machine.items()}
+            line += "; stalled " + ", ".join(f"CPU {c} {ms:.1f} ms" for c, ms in seen.items())
+            if (end - start) / 1e6 - max(seen.values()) < GAP_MS:
+                machines += 1
+                line += ": the machine's"
+        out.append(line)
+    return out, machines
 
 
-def fly(duration_s: float, folder: Path, checkout: Path | None) -> np.ndarray:
+def fly(
+    duration_s: float, folder: Path, checkout: Path | None, probe: bool = False
+) -> tuple[np.ndarray, dict[str, Any]]:
+    """The intervals between commands sent [ms], and with ``probe`` the machine's stalls
+    (how many the probes saw, how many gaps were the machine's)."""
     scenario = scenario_for(duration_s, folder)
     out = folder / f"out-{'base' if checkout else 'this'}"
     cmd = [sys.executable, "-m", "companion.cli.main", "run", "--scenario", str(scenario)]
     cmd += ["--out", str(out), "--mode", "ftc+replan", "--realtime", "--quiet"]
     env = dict(os.environ, PYTHONPATH=str(checkout)) if checkout else None
-    subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL, env=env, cwd=checkout)
+    machine: dict[int, list[Stall]] | None = None
+    if probe:
+        with Probes(folder) as probes:
+            subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL, env=env, cwd=checkout)
+        seen = probes.stalls()
+        machine = {cpu: s for cpu, (_, s) in seen.items()}
+    else:
+        subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL, env=env, cwd=checkout)
     log = out / "ftc+replan.mcap"
     t_ns = sent_ns(log)
-    for line in stalls(log, t_ns):
+    lines, machines = stalls(log, t_ns, machine)
+    for line in lines:
         print(f"    gap at {line}")
-    return np.diff(t_ns) / 1e6
+    found: dict[str, Any] = {}
+    if probe:
+        found = {"machine_gaps": machines}
+        for cpu, (policy, s) in seen.items():
+            print(
+                f"    probe on CPU {cpu} ({policy}): {len(s)} stalls > 2 ms, "
+                f"{sum(x.ms > GAP_MS for x in s)} > {GAP_MS:g} ms, "
+                f"longest {max((x.ms for x in s), default=0.0):.1f} ms"
+            )
+    return np.diff(t_ns) / 1e6, found
 
 
 def stats(dt: np.ndarray) -> dict[str, Any]:
@@ -79,16 +117,19 @@ def main() -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--duration-s", type=float, default=60.0)
     p.add_argument("--baseline", type=Path, default=None, metavar="CHECKOUT")
+    p.add_argument("--probe", action="store_true", help="the machine's stalls beside the flight")
     args = p.parse_args()
     setups = {"baseline": args.baseline.resolve()} if args.baseline else {}
     setups["this"] = None  # type: ignore[assignment]
     with tempfile.TemporaryDirectory() as tmp:
         for label, checkout in setups.items():
-            s = stats(fly(args.duration_s, Path(tmp), checkout))
+            dt, found = fly(args.duration_s, Path(tmp), checkout, args.probe)
+            s = stats(dt)
             print(
                 f"  {label:<8}: {s['n']} intervals, p50 {s['p50_ms']:.2f}, p99 {s['p99_ms']:.2f}, "
                 f"p99.9 {s['p999_ms']:.2f}, max {s['max_ms']:.2f} ms; "
                 f"{s['gaps_over_10ms']} gaps > {GAP_MS:g} ms"
+                + (f", {found['machine_gaps']} of them the machine's" if found else "")
             )
     return 0
 

@@ -1,55 +1,124 @@
-"""Where the decision at t_r runs in real time: on a thread beside the control loop.
+"""Where the decision at t_r runs in real time: in a process beside the control loop.
 
 :class:`CompanionCore` hands its decision to an executor (``searches``) and takes the
 answer in the period it is in. This one starts what it is given only when the session
-says the period's command is out (:meth:`SearchesAfterSend.start`), so the search does not
-compete for the GIL with the period that asked for it; while it runs, the loop waits at
-most ``switch_interval_s`` for the GIL (Python's default, 5 ms, would be a period).
+says the period's command is out (:meth:`SearchesAfterSend.start`), in a worker process
+forked before the flight: the search (0.1-0.4 s of CPU) runs on the other CPU and never
+holds the loop's GIL. (On a thread, the loop waited for the GIL each time it took it back
+from a socket: periods of 10-21 ms in two of four 20 s flights, all while the search ran;
+docs/BENCHMARKS.md, twentieth session.) The decision is a pure function of what it is
+given (:func:`~companion.decision.decide`), so the process answers what a thread would.
+
+No thread of the loop's process waits for the answer: each :meth:`~SearchesAfterSend.start`
+(every period, after the send) also takes whatever answers have come back, so the core
+sees an answer in the period after it came.
 """
 
 from __future__ import annotations
 
-import sys
+import multiprocessing
+import pickle
+import signal
+from collections import deque
 from collections.abc import Callable
-from concurrent.futures import Executor, Future, ThreadPoolExecutor
+from concurrent.futures import Executor, Future
 from functools import partial
+from multiprocessing.connection import Connection
+from multiprocessing.context import ForkContext, SpawnContext
 from typing import Any
 
-SWITCH_INTERVAL_S = 0.0005
+from companion.cpus import leave_the_loops_cpu
+
+
+class WorkerGoneError(RuntimeError):
+    """The decision's process ended before it answered."""
+
+
+def _context() -> ForkContext | SpawnContext:
+    """fork where there is one: the worker starts with the companion's modules loaded
+    (milliseconds, not the second a fresh interpreter's imports take)."""
+    if "fork" in multiprocessing.get_all_start_methods():
+        return multiprocessing.get_context("fork")
+    return multiprocessing.get_context("spawn")
 
 
 class SearchesAfterSend(Executor):
-    def __init__(self, switch_interval_s: float = SWITCH_INTERVAL_S) -> None:
-        sys.setswitchinterval(switch_interval_s)
-        self._pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="decision")
+    def __init__(self) -> None:
+        ctx = _context()
+        self._conn, theirs = ctx.Pipe()
+        self._worker = ctx.Process(
+            target=_serve, args=(theirs, self._conn), name="decision", daemon=True
+        )
+        self._worker.start()
+        theirs.close()
         self._queued: list[tuple[Future[Any], Callable[..., Any], tuple[Any, ...]]] = []
+        self._running: deque[Future[Any]] = deque()  # sent to the worker, in order
 
     def submit(self, fn: Callable[..., Any], /, *args: Any, **kwargs: Any) -> Future[Any]:
-        """A future for ``fn(*args)``, which starts at the next :meth:`start`."""
+        """A future for ``fn(*args, **kwargs)``, which starts at the next :meth:`start`
+        (``fn`` and its arguments must pickle: they go to the worker)."""
         future: Future[Any] = Future()
         self._queued.append((future, partial(fn, **kwargs), args))
         return future
 
     def start(self) -> None:
-        """Start what was submitted since the last call (the period's command is out)."""
+        """Take the answers that have come back, then start what was submitted since the
+        last call (the period's command is out)."""
+        self._take_answers()
         for future, fn, args in self._queued:
-            self._pool.submit(fn, *args).add_done_callback(partial(_copy, future))
+            if not future.set_running_or_notify_cancel():
+                continue
+            try:
+                self._conn.send((fn, args))
+            except (OSError, pickle.PicklingError, TypeError, AttributeError) as exc:
+                future.set_exception(exc)
+            else:
+                self._running.append(future)
         self._queued.clear()
 
+    def _take_answers(self) -> None:
+        try:
+            while self._running and self._conn.poll():
+                ok, value = self._conn.recv()
+                future = self._running.popleft()
+                if ok:
+                    future.set_result(value)
+                else:
+                    future.set_exception(value)
+        except (EOFError, OSError):
+            while self._running:
+                self._running.popleft().set_exception(WorkerGoneError("the decision process ended"))
+
     def shutdown(self, wait: bool = True, *, cancel_futures: bool = False) -> None:
-        """Stop the thread; what was never started is cancelled. A search already running
-        runs to its end (a thread cannot be stopped) or until the process leaves, its
-        answer unread."""
+        """Stop the worker (a search it is running is abandoned, its answer unread); what
+        was never started is cancelled."""
         for future, _, _ in self._queued:
             future.cancel()
         self._queued.clear()
-        self._pool.shutdown(wait=wait, cancel_futures=cancel_futures)
+        if self._worker.is_alive():
+            self._worker.kill()
+        self._worker.join(timeout=5.0 if wait else 0.5)
+        self._conn.close()
 
 
-def _copy(to: Future[Any], done: Future[Any]) -> None:
-    if done.cancelled():
-        to.cancel()
-    elif (exc := done.exception()) is not None:
-        to.set_exception(exc)
-    else:
-        to.set_result(done.result())
+def _serve(conn: Connection, parents: Connection) -> None:
+    """The worker: answer each ``(fn, args)`` with ``(True, result)`` or ``(False, error)``
+    until the companion's end of the pipe closes (it ended, however it ended)."""
+    parents.close()  # only the companion's copy then keeps the pipe open
+    leave_the_loops_cpu()
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the companion's to handle
+    while True:
+        try:
+            fn, args = conn.recv()
+        except (EOFError, OSError):
+            return
+        try:
+            answer: tuple[bool, Any] = (True, fn(*args))
+        except Exception as exc:  # handed back whole, as a thread's would be
+            answer = (False, exc)
+        try:
+            conn.send(answer)
+        except (pickle.PicklingError, TypeError, AttributeError) as exc:
+            conn.send((False, RuntimeError(f"the decision's answer does not pickle: {exc}")))
+        except (BrokenPipeError, OSError):
+            return

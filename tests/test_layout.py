@@ -23,7 +23,7 @@ def _room(module: str) -> str:
         return parts[0]
     if len(parts) > 1 and parts[1] in ("link", "log", "cli", "session", "flights"):
         return parts[1]
-    if len(parts) > 1 and parts[1] == "searches":  # the session's thread beside the loop
+    if len(parts) > 1 and parts[1] == "searches":  # the session's worker beside the loop
         return "session"
     return "core"  # the algorithm, fdd/ and planning/
 

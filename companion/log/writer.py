@@ -27,6 +27,7 @@ from importlib import metadata as importlib_metadata
 from pathlib import Path
 from typing import Any
 
+from companion.cpus import leave_the_loops_cpu
 from companion.errors import ConfigError
 from companion.log.channels import CHANNELS
 from companion.log.mcap_writer import LogWriter
@@ -202,7 +203,7 @@ def _writer_main(
 ) -> None:
     """The writer process: pipe in, MCAP out (and the report's series, if asked)."""
     os.close(write_fd)  # else the pipe never reports the loop's end
-    _leave_the_loops_cpu()
+    leave_the_loops_cpu()
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C stops the loop; this drains, ends
     signal.signal(signal.SIGTERM, signal.SIG_IGN)
 
@@ -340,15 +341,3 @@ def _read_exact(pipe: Any, n: int) -> bytes | None:
             return None
         buf += chunk
     return bytes(buf)
-
-
-def _leave_the_loops_cpu() -> None:
-    """Work beside the control loop, not between its turns: the companion pinned to one CPU
-    (``qball-ftc run`` pins every lockstep flight), the forked writer would inherit that
-    pinning; it goes to the other CPUs (a lone flight's plant's, which idles while the
-    companion computes)."""
-    mine = os.sched_getaffinity(0)
-    others = set(range(os.cpu_count() or 1)) - mine
-    if len(mine) == 1 and others:
-        with contextlib.suppress(OSError):
-            os.sched_setaffinity(0, others)

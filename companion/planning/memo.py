@@ -11,7 +11,7 @@ answers are the same numbers bit for bit. On paper-lab's decision 77 of 141 sign
 computations and 86 of 217 rows' extrema were repeats (docs/BENCHMARKS.md, issue 13's
 seventeenth session). Outside it (a lone plan, which repeats nothing) nothing is kept.
 
-The memo belongs to the context that opened it (a decision on its thread beside the
+The memo belongs to the context that opened it (a decision in its process beside the
 loop does not share it with the loop) and forgets everything once it holds
 :data:`MAX_ENTRIES` of a kind.
 """

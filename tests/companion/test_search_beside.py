@@ -3,6 +3,8 @@ and takes its answer, planned on the state at t_r, in the period the answer is i
 
 from __future__ import annotations
 
+import os
+import subprocess
 import sys
 import time
 from collections.abc import Callable
@@ -18,7 +20,7 @@ from companion.core import CompanionCore
 from companion.errors import InfeasibleError
 from companion.events import Event, EventKind
 from companion.requests import Land, Terminate
-from companion.searches import SearchesAfterSend
+from companion.searches import SearchesAfterSend, WorkerGoneError
 from companion.state import state_vector
 from sitl import scenario as ss
 from sitl.plant import Plant
@@ -98,26 +100,25 @@ def test_while_the_search_runs_the_vehicle_flies_on_with_the_compensation() -> N
     assert core.mission.plan is not None and core.mission.trajectory(7.0) is not None
 
 
-def test_a_real_thread_gives_the_same_decision() -> None:
+def test_a_real_process_gives_the_same_decision() -> None:
     """What ``qball-companion --realtime`` uses: started once the period's command is out."""
     sc = cs.load(PAPER_LAB)
     (inline,) = decisions(fly(CompanionCore(sc), 8.0, lambda t: None))
-    switch = sys.getswitchinterval()
     searches = SearchesAfterSend()
     try:
         core = CompanionCore(sc, searches=searches)
 
         def each(t: float) -> None:  # the session: start after sending; then, while the
-            searches.start()  # search runs, the loop waits (a real period) until it is in
+            searches.start()  # search runs, the loop waits (real periods) until it is in
             wall_end = time.monotonic() + 60.0
             while t > 6.0 and core._search is not None and not core._search.future.done():
                 assert time.monotonic() < wall_end, "the search never answered"
                 time.sleep(core.params.control_period_s)
+                searches.start()  # each period takes what has come back
 
         (beside,) = decisions(fly(core, 8.0, each))
     finally:
         searches.shutdown()
-        sys.setswitchinterval(switch)
     assert beside.kind is EventKind.REPLAN and beside.t_s > inline.t_s
     assert beside.text.startswith(inline.text) and "in force" in beside.text
     assert beside.certificate == inline.certificate
@@ -158,28 +159,52 @@ def test_a_bug_in_a_search_beside_the_loop_does_not_stop_the_flight() -> None:
     assert core.gamma_hat is not None and not core.replanned  # compensated, flying on
 
 
+def _infeasible() -> None:
+    raise InfeasibleError("nothing fits")
+
+
 def test_searches_start_only_when_told_and_pass_on_what_they_raise() -> None:
-    switch = sys.getswitchinterval()
     searches = SearchesAfterSend()
     try:
-        assert sys.getswitchinterval() == 0.0005
-        ok = searches.submit(lambda a, b: a + b, 2, 3)
-
-        def infeasible() -> None:
-            raise InfeasibleError("nothing fits")
-
-        bad = searches.submit(infeasible)
+        ok = searches.submit(os.getpid)
+        bad = searches.submit(_infeasible)
         time.sleep(0.05)
         assert not ok.done() and not bad.done()  # queued: the period's command is not out
         searches.start()
-        assert ok.result(timeout=5) == 5
+        wall_end = time.monotonic() + 30.0
+        while not bad.done():  # the answers are taken at each start (each period)
+            assert time.monotonic() < wall_end, "the worker never answered"
+            time.sleep(0.005)
+            searches.start()
+        assert ok.result() != os.getpid()  # answered by the worker process
         with pytest.raises(InfeasibleError, match="nothing fits"):
-            bad.result(timeout=5)
-        never = searches.submit(lambda: 1)
+            bad.result()
+        never = searches.submit(os.getpid)
     finally:
         searches.shutdown()
-        sys.setswitchinterval(switch)
     assert never.cancelled()  # shut down before it started: it never runs
+
+
+def test_a_worker_that_dies_fails_its_search_and_one_that_stays_is_stopped() -> None:
+    searches = SearchesAfterSend()
+    try:
+        dying = searches.submit(os._exit, 3)
+        searches.start()
+        wall_end = time.monotonic() + 30.0
+        while not dying.done():
+            assert time.monotonic() < wall_end, "the worker's end was never seen"
+            time.sleep(0.005)
+            searches.start()
+        with pytest.raises(WorkerGoneError):
+            dying.result()
+    finally:
+        searches.shutdown()
+    staying = SearchesAfterSend()
+    staying.submit(time.sleep, 60.0)
+    staying.start()
+    worker = staying._worker
+    staying.shutdown()  # at once: the search is abandoned, not waited for
+    assert not worker.is_alive() and worker.exitcode is not None
 
 
 LEVELLED = """name = "levelled"
@@ -300,3 +325,30 @@ def test_a_levelled_decision_that_finds_nothing_is_followed_by_the_papers_stop(
     assert said[1].text.startswith("levelled: no re-plan fits (none)")
     assert "(levelled, stop)" in said[2].text and said[2].t_s == said[1].t_s  # this period
     assert np.linalg.norm(x[[0, 2, 4]] - [-1.5, 0.0, 0.5]) < 0.05
+
+
+def test_a_companion_that_leaves_without_shutting_down_takes_its_worker_along() -> None:
+    """The launch server's flights end with ``os._exit``: no clean-up runs. A worker left
+    behind would hold the flight's output open and ``qball-ftc run`` would wait for ever."""
+    code = (
+        "import os, sys\n"
+        "from companion.searches import SearchesAfterSend\n"
+        "s = SearchesAfterSend()\n"
+        "print(s._worker.pid, flush=True)\n"
+        "os._exit(0)\n"
+    )
+    done = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, timeout=60, check=True
+    )  # returns only once every holder of its stdout (the worker too) has closed it
+    pid = int(done.stdout.split()[0])
+    wall_end = time.monotonic() + 30.0
+    while Path(f"/proc/{pid}").exists() and "Z" not in _state(pid):
+        assert time.monotonic() < wall_end, "the worker outlived its companion"
+        time.sleep(0.01)
+
+
+def _state(pid: int) -> str:
+    try:
+        return Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
+    except OSError:
+        return "Z"

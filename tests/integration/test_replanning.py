@@ -172,7 +172,7 @@ def test_in_real_time_the_decision_is_made_beside_the_loop(
     sitl_factory: Any, tmp_path: Path
 ) -> None:
     """The two processes on the wall clock: the companion flies on while its decision runs
-    on a thread, and takes the re-plan, made on the state at t_r, when it is ready."""
+    in a worker process, and takes the re-plan, made on the state at t_r, when it is ready."""
     log = tmp_path / "rt.mcap"
     r = fly(
         sitl_factory,
