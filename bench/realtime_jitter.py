@@ -72,9 +72,9 @@ def stalls(
 
 def fly(
     duration_s: float, folder: Path, checkout: Path | None, probe: bool = False
-) -> tuple[np.ndarray, dict[str, Any]]:
-    """The intervals between commands sent [ms], and with ``probe`` the machine's stalls
-    (how many the probes saw, how many gaps were the machine's)."""
+) -> tuple[np.ndarray, list[str], dict[str, Any]]:
+    """The intervals between commands sent [ms], a line per gap over 10 ms (and with
+    ``probe`` per CPU's probe), and with ``probe`` how many gaps were the machine's."""
     scenario = scenario_for(duration_s, folder)
     out = folder / f"out-{'base' if checkout else 'this'}"
     cmd = [sys.executable, "-m", "companion.cli.main", "run", "--scenario", str(scenario)]
@@ -90,19 +90,18 @@ def fly(
         subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL, env=env, cwd=checkout)
     log = out / "ftc+replan.mcap"
     t_ns = sent_ns(log)
-    lines, machines = stalls(log, t_ns, machine)
-    for line in lines:
-        print(f"    gap at {line}")
+    gaps, machines = stalls(log, t_ns, machine)
+    lines = [f"gap at {line}" for line in gaps]
     found: dict[str, Any] = {}
     if probe:
         found = {"machine_gaps": machines}
         for cpu, (policy, s) in seen.items():
-            print(
-                f"    probe on CPU {cpu} ({policy}): {len(s)} stalls > 2 ms, "
+            lines.append(
+                f"probe on CPU {cpu} ({policy}): {len(s)} stalls > 2 ms, "
                 f"{sum(x.ms > GAP_MS for x in s)} > {GAP_MS:g} ms, "
                 f"longest {max((x.ms for x in s), default=0.0):.1f} ms"
             )
-    return np.diff(t_ns) / 1e6, found
+    return np.diff(t_ns) / 1e6, lines, found
 
 
 def stats(dt: np.ndarray) -> dict[str, Any]:
@@ -123,7 +122,9 @@ def main() -> int:
     setups["this"] = None  # type: ignore[assignment]
     with tempfile.TemporaryDirectory() as tmp:
         for label, checkout in setups.items():
-            dt, found = fly(args.duration_s, Path(tmp), checkout, args.probe)
+            dt, lines, found = fly(args.duration_s, Path(tmp), checkout, args.probe)
+            for line in lines:
+                print(f"    {line}")
             s = stats(dt)
             print(
                 f"  {label:<8}: {s['n']} intervals, p50 {s['p50_ms']:.2f}, p99 {s['p99_ms']:.2f}, "

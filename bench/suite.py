@@ -9,6 +9,7 @@ machine, and the machine's pace before and after each section: ``bench/_pace.py`
 ``DIR/benchmarks.json`` (the figures), after every section.
 
     OPENBLAS_NUM_THREADS=1 python -m bench [--out out/bench] [--quick] [--only NAME,...]
+        [--realtime-s 600]
 
 ``--out docs`` refreshes the committed table (docs/BENCHMARKS-SUITE.md).
 """
@@ -35,6 +36,7 @@ import demo_time
 import fdd_bench
 import peer_rotorpy
 import planning_bench
+import realtime_jitter
 import recording_bench
 import scaling
 import wire_limit
@@ -173,6 +175,23 @@ def demo(reps: int) -> list[Figure]:
     ]  # fmt: skip
 
 
+def realtime(seconds: float) -> list[Figure]:
+    """``qball-ftc run --realtime`` with the machine's stall probe on each CPU beside it."""
+    with tempfile.TemporaryDirectory() as tmp:
+        dt, _, found = realtime_jitter.fly(seconds, Path(tmp), None, probe=True)
+    s = realtime_jitter.stats(dt)
+    what = f"run --realtime, paper-lab, ftc+replan, {seconds:g} s"
+    return [
+        _fig("interval between commands sent, median", s["p50_ms"], "ms", "", "", what),
+        _fig("interval between commands sent, p99", s["p99_ms"], "ms", "", "", what),
+        _fig("interval between commands sent, p99.9", s["p999_ms"], "ms", "<= 7.5",
+             f"max {s['max_ms']:.2f} ms", what),
+        _fig("gaps over 10 ms", s["gaps_over_10ms"], "", "0 in 600 s",
+             f"{found['machine_gaps']} under a stall of the machine",
+             "a real-time-priority probe per CPU beside the flight (bench/_stall_probe.py)"),
+    ]  # fmt: skip
+
+
 SECTIONS: dict[str, Callable[[argparse.Namespace], list[Figure]]] = {
     "wire": lambda a: wire(a.reps),
     "peer": lambda a: peer(a.reps),
@@ -182,6 +201,7 @@ SECTIONS: dict[str, Callable[[argparse.Namespace], list[Figure]]] = {
     "scaling": lambda a: scale(a.reps, a.long),
     "campaign": lambda a: campaigns(a.reps),
     "demo": lambda a: demo(a.reps),
+    "realtime": lambda a: realtime(a.realtime_s or (20.0 if a.quick else 60.0)),
 }
 
 
@@ -265,6 +285,9 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--out", type=Path, default=Path("out/bench"), metavar="DIR")
     p.add_argument("--quick", action="store_true", help="one repetition each (a smoke run)")
     p.add_argument("--long", action="store_true", help="scaling up to 1000 s of flight")
+    p.add_argument("--realtime-s", type=float, default=None, metavar="S",
+                   help="the real-time flight's length (default 60, --quick 20; the aim is "
+                   "over 600)")  # fmt: skip
     p.add_argument("--only", default=",".join(SECTIONS), help="sections, comma-separated")
     args = p.parse_args(argv)
     args.reps = 1 if args.quick else 3

@@ -34,6 +34,12 @@ def add_parser(sub: Any) -> None:
     p.add_argument("--quick", action="store_true", help="one repetition each (a smoke run)")
     p.add_argument("--long", action="store_true", help="scaling up to 1000 s of flight")
     p.add_argument("--only", metavar="NAME,...", help="sections: wire, peer, companion, ...")
+    p.add_argument(
+        "--realtime-s",
+        type=float,
+        metavar="S",
+        help="the real-time flight's length (default 60, --quick 20; the aim is over 600)",
+    )
     p.set_defaults(run=_bench)
 
 
@@ -46,5 +52,6 @@ def _bench(args: argparse.Namespace) -> int:
     argv = ["--out", str(Path(args.out).resolve())]
     argv += ["--quick"] * args.quick + ["--long"] * args.long
     argv += ["--only", args.only] if args.only else []
+    argv += ["--realtime-s", str(args.realtime_s)] if args.realtime_s else []
     env = dict(os.environ, OPENBLAS_NUM_THREADS="1")
     return subprocess.run([sys.executable, "-m", "bench", *argv], cwd=CHECKOUT, env=env).returncode

@@ -52,3 +52,17 @@ def test_an_out_that_cannot_take_the_results_is_refused_before_measuring(tmp_pat
     (tmp_path / "a-file").write_text("")
     done = bench("--only", "planner", "--out", str(tmp_path / "a-file" / "x"))
     assert done.returncode == 2 and "--out" in done.stderr and done.stderr.count("\n") == 1
+
+
+def test_the_real_time_section_counts_the_gaps_and_the_machines(tmp_path: Path) -> None:
+    done = bench("--only", "realtime", "--realtime-s", "3", "--out", str(tmp_path))
+    assert done.returncode == 0, done.stderr
+    figures = json.loads((tmp_path / "benchmarks.json").read_text())["results"]["realtime"]
+    median, p99, p999, gaps = figures
+    assert 4.0 < median["value"] < 6.0  # the 5 ms period, on the wall clock
+    assert median["value"] <= p99["value"] <= p999["value"] and p999["aim"] == "<= 7.5"
+    assert all(f["what"] == "run --realtime, paper-lab, ftc+replan, 3 s" for f in (median, p99))
+    assert gaps["name"] == "gaps over 10 ms" and gaps["value"] >= 0
+    machines = int(gaps["spread"].split()[0])
+    assert 0 <= machines <= gaps["value"]
+    assert gaps["spread"].endswith("under a stall of the machine")
