@@ -25,7 +25,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from _stall_probe import Probes, Stall, overlap_ms
+from _stall_probe import LATE_NS, Probes, Stall, overlap_ms
 from run_speed import scenario_for
 
 from companion.log.reader import messages
@@ -97,7 +97,7 @@ def fly(
         found = {"machine_gaps": machines}
         for cpu, (policy, s) in seen.items():
             lines.append(
-                f"probe on CPU {cpu} ({policy}): {len(s)} stalls > 2 ms, "
+                f"probe on CPU {cpu} ({policy}): {len(s)} stalls > {LATE_NS / 1e6:g} ms, "
                 f"{sum(x.ms > GAP_MS for x in s)} > {GAP_MS:g} ms, "
                 f"longest {max((x.ms for x in s), default=0.0):.1f} ms"
             )
