@@ -79,7 +79,7 @@ class SearchesAfterSend(Executor):
     def _take_answers(self) -> None:
         try:
             while self._running and self._conn.poll():
-                ok, value = self._conn.recv()
+                ok, value = _answer(self._conn)
                 future = self._running.popleft()
                 if ok:
                     future.set_result(value)
@@ -99,6 +99,19 @@ class SearchesAfterSend(Executor):
             self._worker.kill()
         self._worker.join(timeout=5.0 if wait else 0.5)
         self._conn.close()
+
+
+def _answer(conn: Connection) -> tuple[bool, Any]:
+    """The next answer; one that does not unpickle here (an error class whose arguments
+    are not its ``args``, say) fails its search instead of the loop (the message is read
+    whole before it is unpickled, so the next one is still in step)."""
+    try:
+        answer: tuple[bool, Any] = conn.recv()
+    except (EOFError, OSError):
+        raise
+    except Exception as exc:  # whatever unpickling an unknown answer raises
+        return False, WorkerGoneError(f"the decision's answer could not be read: {exc!r}")
+    return answer
 
 
 def _serve(conn: Connection, parents: Connection) -> None:

@@ -185,6 +185,32 @@ def test_searches_start_only_when_told_and_pass_on_what_they_raise() -> None:
     assert never.cancelled()  # shut down before it started: it never runs
 
 
+class _TwoPartError(Exception):
+    def __init__(self, what: str, why: str) -> None:  # unpickles only with both: it cannot
+        super().__init__(f"{what}: {why}")
+
+
+def _raise_two_part() -> None:
+    raise _TwoPartError("search", "broken")
+
+
+def test_an_answer_that_does_not_unpickle_fails_its_search_not_the_next() -> None:
+    searches = SearchesAfterSend()
+    try:
+        broken, fine = searches.submit(_raise_two_part), searches.submit(os.getpid)
+        searches.start()
+        wall_end = time.monotonic() + 30.0
+        while not fine.done():
+            assert time.monotonic() < wall_end, "the worker never answered"
+            time.sleep(0.005)
+            searches.start()
+        with pytest.raises(WorkerGoneError, match="could not be read"):
+            broken.result()
+        assert fine.result() != os.getpid()
+    finally:
+        searches.shutdown()
+
+
 def test_a_worker_that_dies_fails_its_search_and_one_that_stays_is_stopped() -> None:
     searches = SearchesAfterSend()
     try:
