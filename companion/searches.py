@@ -102,8 +102,8 @@ class SearchesAfterSend(Executor):
 
 
 def _answer(conn: Connection) -> tuple[bool, Any]:
-    """The next answer; one that does not unpickle here (an error class whose arguments
-    are not its ``args``, say) fails its search instead of the loop (the message is read
+    """The next answer; one that does not unpickle here (an object this process cannot
+    rebuild, say) fails its search instead of the loop (the message is read
     whole before it is unpickled, so the next one is still in step)."""
     try:
         answer: tuple[bool, Any] = conn.recv()

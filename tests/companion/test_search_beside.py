@@ -185,19 +185,26 @@ def test_searches_start_only_when_told_and_pass_on_what_they_raise() -> None:
     assert never.cancelled()  # shut down before it started: it never runs
 
 
-class _TwoPartError(Exception):
-    def __init__(self, what: str, why: str) -> None:  # unpickles only with both: it cannot
-        super().__init__(f"{what}: {why}")
+def _refuse() -> None:
+    raise RuntimeError("this answer does not load")
 
 
-def _raise_two_part() -> None:
-    raise _TwoPartError("search", "broken")
+class _Unloadable:
+    """Pickles, but loading it raises (as an answer of a class the companion cannot
+    rebuild would)."""
+
+    def __reduce__(self) -> tuple[Any, ...]:
+        return (_refuse, ())
+
+
+def _unloadable_answer() -> _Unloadable:
+    return _Unloadable()
 
 
 def test_an_answer_that_does_not_unpickle_fails_its_search_not_the_next() -> None:
     searches = SearchesAfterSend()
     try:
-        broken, fine = searches.submit(_raise_two_part), searches.submit(os.getpid)
+        broken, fine = searches.submit(_unloadable_answer), searches.submit(os.getpid)
         searches.start()
         wall_end = time.monotonic() + 30.0
         while not fine.done():
