@@ -159,6 +159,17 @@ def test_a_bug_in_a_search_beside_the_loop_does_not_stop_the_flight() -> None:
     assert core.gamma_hat is not None and not core.replanned  # compensated, flying on
 
 
+def _start_until_done(searches: SearchesAfterSend, future: Future[Any], why: str) -> None:
+    """Start, then start again every 5 ms (as the session does every period, taking what
+    has come back) until ``future`` is done; ``why`` if that takes over 30 s."""
+    searches.start()
+    wall_end = time.monotonic() + 30.0
+    while not future.done():
+        assert time.monotonic() < wall_end, why
+        time.sleep(0.005)
+        searches.start()
+
+
 def _infeasible() -> None:
     raise InfeasibleError("nothing fits")
 
@@ -170,12 +181,7 @@ def test_searches_start_only_when_told_and_pass_on_what_they_raise() -> None:
         bad = searches.submit(_infeasible)
         time.sleep(0.05)
         assert not ok.done() and not bad.done()  # queued: the period's command is not out
-        searches.start()
-        wall_end = time.monotonic() + 30.0
-        while not bad.done():  # the answers are taken at each start (each period)
-            assert time.monotonic() < wall_end, "the worker never answered"
-            time.sleep(0.005)
-            searches.start()
+        _start_until_done(searches, bad, "the worker never answered")
         assert ok.result() != os.getpid()  # answered by the worker process
         with pytest.raises(InfeasibleError, match="nothing fits"):
             bad.result()
@@ -205,12 +211,7 @@ def test_an_answer_that_does_not_unpickle_fails_its_search_not_the_next() -> Non
     searches = SearchesAfterSend()
     try:
         broken, fine = searches.submit(_unloadable_answer), searches.submit(os.getpid)
-        searches.start()
-        wall_end = time.monotonic() + 30.0
-        while not fine.done():
-            assert time.monotonic() < wall_end, "the worker never answered"
-            time.sleep(0.005)
-            searches.start()
+        _start_until_done(searches, fine, "the worker never answered")
         with pytest.raises(WorkerGoneError, match="could not be read"):
             broken.result()
         assert fine.result() != os.getpid()
@@ -222,12 +223,7 @@ def test_a_worker_that_dies_fails_its_search_and_one_that_stays_is_stopped() -> 
     searches = SearchesAfterSend()
     try:
         dying = searches.submit(os._exit, 3)
-        searches.start()
-        wall_end = time.monotonic() + 30.0
-        while not dying.done():
-            assert time.monotonic() < wall_end, "the worker's end was never seen"
-            time.sleep(0.005)
-            searches.start()
+        _start_until_done(searches, dying, "the worker's end was never seen")
         with pytest.raises(WorkerGoneError):
             dying.result()
     finally:
