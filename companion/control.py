@@ -151,6 +151,23 @@ class FeedbackForecast:
     attitude_error_deg: float
 
 
+@dataclass(frozen=True)
+class FeedbackAsk:
+    """A forecast to make where it is used (:func:`forecast_feedback`'s arguments but the
+    model): the decision at t_r makes it, so in real time it is made beside the control
+    loop with the rest of the decision, not in t_r's own period (0.6-0.7 ms of the
+    period's 1.3 ms in-process; docs/BENCHMARKS.md, issue 13's twenty-first session)."""
+
+    gains: LqrGains
+    err: np.ndarray
+    xi: np.ndarray
+    horizon_s: float
+    dt_s: float
+
+    def made(self, p: ModelParams) -> FeedbackForecast:
+        return forecast_feedback(p, self.gains, self.err, self.xi, self.horizon_s, self.dt_s)
+
+
 def forecast_feedback(
     p: ModelParams,
     gains: LqrGains,

@@ -17,10 +17,10 @@ from companion.allocation import YAW_DIRECTION, allocate, ceiling, shift_window
 from companion.control import (
     YAW_INTEGRATOR,
     ControlTerms,
+    FeedbackAsk,
     LqrController,
     LqrGains,
     design,
-    forecast_feedback,
 )
 from companion.decision import Decision, Segment, Situation, damped_stop, decide
 from companion.errors import InfeasibleError, UnflyableStartError
@@ -284,10 +284,13 @@ class CompanionCore:
 
     def prepare(self) -> None:
         """Work for the next period that needs no new state, done once the command is out
-        (while the plant steps): the estimator's next gain. Optional: :meth:`step` gives
-        the same output without it."""
+        (while the plant steps): the estimator's next gain, and the mission's move if it
+        starts then (:meth:`Mission.plan_ahead`). Optional: :meth:`step` gives the same
+        output without it."""
         self.settle()
         self.estimator.prepare()
+        if self._last_t_s is not None:  # by the next period, with half of one for rounding
+            self.mission.plan_ahead(self._last_t_s + 1.5 * self.params.control_period_s)
 
     @property
     def _yaw_last(self) -> bool:
@@ -423,10 +426,10 @@ class CompanionCore:
         levelled: bool = False,
     ) -> list[Event]:
         """(28) with the feedback on the remaining reference; continue or re-plan. The
-        feedback is forecast here, from the error in the frame the LQR works in; the
-        decision runs here too, or beside the loop (``searches``) on a snapshot of the
-        reference, and :meth:`_conclude` takes its answer. ``levelled``: asked at the end
-        of a recovery (its answer failing, the paper's stop follows)."""
+        feedback is forecast from the error in the frame the LQR works in, by the
+        decision, which runs here, or beside the loop (``searches``) on a snapshot of the
+        reference and the error, and :meth:`_conclude` takes its answer. ``levelled``: asked
+        at the end of a recovery (its answer failing, the paper's stop follows)."""
         mission, p = self.mission, self.params
         horizon = min(max(mission.rest_at_s() - t_s, 0.0) + FORECAST_SETTLE_S, FORECAST_MAX_S)
         xc, x_ref, _ = self._control_frame(x, derivs, reference_state(p, derivs))
@@ -436,8 +439,8 @@ class CompanionCore:
             mission.reference_at(t_s),
             mission.trajectory(t_s),
             mission.snapshot().reference_many,
-            forecast_feedback(
-                p, self.controller.gains, xc - x_ref, self.controller.xi, horizon, FORECAST_DT_S
+            FeedbackAsk(
+                self.controller.gains, xc - x_ref, self.controller.xi.copy(), horizon, FORECAST_DT_S
             ),
         )
         post = mission.limits()

@@ -22,7 +22,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from companion.control import FeedbackForecast
+from companion.control import FeedbackAsk, FeedbackForecast
 from companion.errors import InfeasibleError, UnflyableStartError
 from companion.model import ModelParams
 from companion.planning import memo
@@ -63,7 +63,7 @@ class Situation:
     reference_now: np.ndarray  # the reference's
     active: Trajectory | None  # the polynomial in force (None during the paper's stop)
     reference_many: Callable[[np.ndarray], np.ndarray]  # the reference in force, (n, 5, 3)
-    forecast: FeedbackForecast  # the feedback still to come
+    forecast: FeedbackForecast | FeedbackAsk  # the feedback still to come (or what makes it)
 
 
 @dataclass(frozen=True)
@@ -106,7 +106,7 @@ def check_with_feedback(
     if active is None:  # the paper's stop: its feed-forward is checked on the grid only
         active = Trajectory(sit.t_r_s, 0.0, np.array([sit.reference_now[0]]))
     cert = check_remaining(p, active, sit.t_r_s, post)
-    fc = sit.forecast
+    fc = sit.forecast if isinstance(sit.forecast, FeedbackForecast) else sit.forecast.made(p)
     times = sit.t_r_s + fc.dt_s * np.arange(fc.pwm.shape[0])
     # The forecast starts from the command sent at t_r, which already pays what the real tilt
     # costs; the tilt is counted on the feed-forward alone (the exact check above).

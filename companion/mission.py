@@ -82,6 +82,7 @@ class Mission:
         self._reached_at_s: float | None = None
         self.landing = False
         self.route_complete = False  # the stored route has been flown to its end
+        self._ahead: tuple[tuple[bytes, bytes, Limits], Plan] | None = None  # plan_ahead's
 
     def limits(self, gamma: Gamma | None = None) -> Limits:
         """The plan bounds under ``gamma`` (default: the Γ̂ in force); a plan under a
@@ -132,13 +133,41 @@ class Mission:
             # move starts once that reference has come to rest)
             self.pending = False
             try:
-                plan = self._plan_from_reference(t_s, self.goal_xyz)
+                plan = self._planned_ahead(t_s) or self._plan_from_reference(t_s, self.goal_xyz)
             except InfeasibleError as exc:  # e.g. a diagnosed loss the bounds cannot carry
                 events.append(Event(t_s, EventKind.GOAL_REFUSED, f"move refused, holding: {exc}"))
             else:
                 self.plan = plan
                 events.append(self.adopt(plan, t_s, "mission"))
         return self.active(t_s).reference.derivs(t_s), events
+
+    def plan_ahead(self, t_s: float) -> None:
+        """Plan the pending move now if it starts by ``t_s`` (the next period's time), so that
+        the period it starts in takes the plan instead of making it: the companion calls
+        this once a period's command is out, and in real time the plan (1 ms in-process,
+        3-4 ms at the pace of a real-time companion) then falls in the wait for the next
+        state instead of delaying a command. The period takes it only if the reference and
+        the bounds it would plan from are still those (:meth:`_planned_ahead`), so the move
+        is the same plan either way, bit for bit."""
+        if self.pending and t_s >= self.spec.start_at_s and self._at_rest(t_s):
+            key = self._plan_inputs(t_s)
+            if self._ahead is None or self._ahead[0] != key:
+                try:
+                    self._ahead = (key, self._plan_from_reference(t_s, self.goal_xyz))
+                except InfeasibleError:  # the move's period plans it again, and says why
+                    self._ahead = None
+
+    def _planned_ahead(self, t_s: float) -> Plan | None:
+        """The plan made ahead for the move starting at ``t_s``, if made from the same
+        reference, goal and bounds (a plan does not depend on when it starts)."""
+        ahead, self._ahead = self._ahead, None
+        if ahead is None or ahead[0] != self._plan_inputs(t_s):
+            return None
+        return ahead[1].starting_at(t_s)
+
+    def _plan_inputs(self, t_s: float) -> tuple[bytes, bytes, Limits]:
+        """What :meth:`_plan_from_reference` plans the move from, but its start time."""
+        return self.reference_at(t_s).tobytes(), self.goal_xyz.tobytes(), self.limits()
 
     def join(self, t_s: float, measured: np.ndarray) -> list[Event]:
         """The first state the companion sees, as flat derivatives (5, 3). A flight that

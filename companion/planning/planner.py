@@ -42,6 +42,11 @@ class Plan:
     trajectory: Trajectory
     certificate: Certificate
 
+    def starting_at(self, t0_s: float) -> Plan:
+        """The same plan flown from ``t0_s`` (a plan's numbers, its certificate's times
+        included, are counted from its start: only the trajectory's ``t0_s`` moves)."""
+        return Plan(replace(self.trajectory, t0_s=t0_s), self.certificate)
+
 
 class _Bounds:
     """Every bound as ``sign * row <= bound``, normalised: 8 PWM sides, then +-theta, +-phi

@@ -15,6 +15,7 @@ from typing import Any
 import numpy as np
 import pytest
 
+from companion import control
 from companion import scenario as cs
 from companion.core import CompanionCore
 from companion.errors import InfeasibleError
@@ -98,6 +99,27 @@ def test_while_the_search_runs_the_vehicle_flies_on_with_the_compensation() -> N
     assert waiting and waiting[-1] == 6.995  # never answered: still flying on at the end
     assert core.gamma_hat is not None and not core.replanned
     assert core.mission.plan is not None and core.mission.trajectory(7.0) is not None
+
+
+def test_the_feedback_forecast_is_made_by_the_search_not_in_the_period_of_t_r(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """The forecast is most of t_r's own work: beside the loop it is the search's."""
+    made: list[float] = []
+    forecast = control.forecast_feedback
+
+    def counted(*args: Any) -> Any:
+        made.append(args[4])  # the horizon
+        return forecast(*args)
+
+    monkeypatch.setattr(control, "forecast_feedback", counted)
+    held = HeldSearches()
+    core = CompanionCore(cs.load(PAPER_LAB), searches=held)
+    asked: list[float] = []
+    fly(core, 6.6, lambda t: asked.append(t) if held.waiting and not asked else None)
+    assert asked and not made  # t_r has passed, the search is waiting: no forecast yet
+    held.finish()
+    assert len(made) == 1 and made[0] > 0.0
 
 
 def test_a_real_process_gives_the_same_decision() -> None:
