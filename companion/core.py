@@ -28,10 +28,12 @@ from companion.events import Event, EventKind
 from companion.fdd.diagnosis import Diagnoser, Diagnosis, Phase
 from companion.fdd.evidence import LINK_GOOD_SHARE, LINK_MIN_SHARE, LinkQuality
 from companion.fdd.ukf import Estimate, FaultEstimator
+from companion.frames import ned_to_xyz
 from companion.heading import to_heading_frame
-from companion.mission import Mission
+from companion.mission import Mission, plan_from_reference
 from companion.model import ModelParams
 from companion.planning.certificate import Certificate
+from companion.planning.planner import Plan
 from companion.planning.quadrotor import Limits, feedforward_wrench, mixer, reference_state
 from companion.pwm import sent
 from companion.recovery import Recovery
@@ -97,6 +99,9 @@ UNTRUSTED_AFTER_GROUND_S = 1.0
 FORECAST_DT_S = 0.01  # grid of the feedback forecast at t_r
 FORECAST_SETTLE_S = 2.0  # the forecast runs on this long after the reference comes to rest
 FORECAST_MAX_S = 20.0
+SUPERSEDED = "goal refused: superseded by a later goal"
+GOAL_LEAD_S = 0.25  # real time: a goal is planned beside the loop from the reference this far on
+GOAL_LATE_S = 0.1  # and flown if its plan comes no later than this after that: else refused
 MAX_INTEGRATION_STEP_S = 0.05  # a gap in the telemetry never winds the integrators up further
 LANDED_M = 0.05  # a landing's reference at rest and the vehicle this low: motors stop
 
@@ -126,6 +131,29 @@ class _Search:
     levelled: bool = False  # asked at the end of a recovery (failing: the paper's stop)
 
 
+@dataclass(frozen=True)
+class _Goal:
+    """A ground station's goal planned beside the loop (real time), from the reference at
+    ``from_s`` under ``limits``; ``answer`` is what the request returned."""
+
+    asked_s: float
+    from_s: float
+    goal_ned_m: tuple[float, float, float]
+    revision: int
+    limits: Limits
+    plan: Future[Plan]
+    answer: Future[Event]
+
+    def answered(self, event: Event) -> Event:
+        """``event`` marked as this goal's answer (the replay of a real-time log reads it)."""
+        event = replace(
+            event, text=f"{event.text} [planned from the reference at {self.from_s:.3f}s, "
+            f"asked at {self.asked_s:.3f}s]",
+        )  # fmt: skip
+        self.answer.set_result(event)
+        return event
+
+
 class CompanionCore:
     def __init__(
         self,
@@ -142,6 +170,7 @@ class CompanionCore:
         self.scenario = scenario
         self.searches = searches
         self._search: _Search | None = None
+        self._goal: _Goal | None = None  # a ground station's goal being planned beside the loop
         self.params = scenario.model
         self.mode = scenario.mode
         self.mission = Mission(scenario.model, scenario.mission, scenario.replan.pwm_reserve)
@@ -190,6 +219,8 @@ class CompanionCore:
         events.extend(self._link_events(t_s))
         if self._search is not None and self._search.future.done():
             events.append(self._conclude(t_s, self._search))
+        if self._goal is not None and self._goal.plan.done():
+            events.append(self._take_goal(t_s, self._goal))
         events.extend(self._diagnosis_events(t_s, x, est))
         events.extend(self.mission.advance(t_s, x[POSITION]))
         derivs, started = self.mission.reference(t_s)
@@ -610,13 +641,64 @@ class CompanionCore:
             return self.mission.plan.certificate.t_f_s
         return self._t_frep_s
 
-    def request(self, t_s: float, req: Request) -> Event:
+    def request(self, t_s: float, req: Request) -> Event | Future[Event]:
         """A ground station's request (companion/requests.py), carried out or refused; the
-        event also comes out of the next step."""
+        event also comes out of the next step. With ``searches`` (real time) a goal is
+        planned beside the loop instead, from the reference :data:`GOAL_LEAD_S` on (a plan
+        under the post-fault bounds takes 6-50 ms, periods of the loop): the answer is then
+        a future, which the step that takes the plan completes (:meth:`_take_goal`)."""
         self.settle()
+        if self.searches is not None and isinstance(req, GoTo) and self._flyable(req):
+            return self._goal_beside(t_s, req)
         event = self._carry_out(t_s, req)
         self.report(event)
         return event
+
+    def _flyable(self, req: GoTo) -> bool:
+        """Whether :meth:`_carry_out` would plan ``req`` rather than refuse it at once."""
+        return (
+            not self.motors_stopped
+            and self._recovery is None
+            and self.mission.goal_problem(req.goal_ned_m) is None
+        )
+
+    def _goal_beside(self, t_s: float, req: GoTo) -> Future[Event]:
+        assert self.searches is not None
+        if self._goal is not None:  # the latest goal is the one wanted
+            self.report(self._goal.answered(Event(t_s, EventKind.GOAL_REFUSED, SUPERSEDED)))
+        m, from_s = self.mission, t_s + GOAL_LEAD_S
+        goal, limits = np.array(ned_to_xyz(*req.goal_ned_m)), m.limits()
+        plan = self.searches.submit(
+            plan_from_reference, self.params, from_s, m.reference_at(from_s), goal, limits
+        )
+        self._goal = _Goal(t_s, from_s, req.goal_ned_m, m.revision, limits, plan, Future())
+        return self._goal.answer
+
+    def _take_goal(self, t_s: float, g: _Goal) -> Event:
+        """A goal planned beside the loop: flown (from ``g.from_s`` on, or from now if its
+        plan came later), or refused if what it was planned from has changed meanwhile."""
+        self._goal = None
+        why = self._goal_stale(t_s, g)
+        if why:
+            return g.answered(Event(t_s, EventKind.GOAL_REFUSED, f"goal refused: {why}"))
+        return g.answered(self.mission.new_goal(t_s, g.goal_ned_m, g.plan.result))
+
+    def _goal_stale(self, t_s: float, g: _Goal) -> str:
+        error = g.plan.exception()
+        if error is not None and not isinstance(error, InfeasibleError):
+            # beside the loop, a bug must not stop the flight (new_goal refuses the others)
+            return f"its planning failed ({type(error).__name__}: {error})"
+        if self.motors_stopped:
+            return "the motors are stopped"
+        if self._recovery is not None:
+            return "levelling the vehicle first; ask again once it is level"
+        if self.mission.revision != g.revision:
+            return "the reference changed while it was planned; ask again"
+        if self.mission.limits() != g.limits:
+            return "the bounds changed while it was planned (a diagnosis); ask again"
+        if t_s > g.from_s + GOAL_LATE_S:
+            return f"planned too late ({t_s - g.from_s:.3f} s after its start); ask again"
+        return ""
 
     def _carry_out(self, t_s: float, req: Request) -> Event:
         if isinstance(req, Terminate):

@@ -12,6 +12,7 @@ under (30).
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, replace
 
 import numpy as np
@@ -317,10 +318,7 @@ class Mission:
 
     def _plan_from_reference(self, t_s: float, goal: np.ndarray) -> Plan:
         """From the reference in force at ``t_s``: rest to rest, or from its moving state."""
-        now = self.reference_at(t_s)
-        if np.max(np.abs(now[1:])) < AT_REST:
-            return plan_rest_to_rest(self.params, now[0], goal, self.limits(), t_s)
-        return plan_from_state(self.params, t_s, now, goal, self.limits())
+        return plan_from_reference(self.params, t_s, self.reference_at(t_s), goal, self.limits())
 
     def replace_from(self, t_s: float, segments: tuple[Segment, ...]) -> None:
         """Drop every segment after ``t_s`` and follow ``segments`` instead."""
@@ -334,13 +332,24 @@ class Mission:
             t_s, EventKind.PLAN, f"plan ({why}): t_f {c.t_f_s:.3f}s, binding {c.binding}", c
         )
 
-    def new_goal(self, t_s: float, goal_ned_m: tuple[float, float, float]) -> Event:
-        """Plan to a goal from the ground station, or refuse it with the reason."""
-        reason = _goal_problem(goal_ned_m, self.spec.fence_ned_m)
+    def goal_problem(self, goal_ned_m: tuple[float, float, float]) -> str | None:
+        """Why a goal cannot be flown at all (not finite, underground, outside the fence)."""
+        return _goal_problem(goal_ned_m, self.spec.fence_ned_m)
+
+    def new_goal(
+        self,
+        t_s: float,
+        goal_ned_m: tuple[float, float, float],
+        planned: Callable[[], Plan] | None = None,
+    ) -> Event:
+        """Plan to a goal from the ground station, or refuse it with the reason. ``planned``
+        gives the plan made beside the loop (:func:`plan_from_reference`; it raises what
+        the planner raised) instead of planning here."""
+        reason = self.goal_problem(goal_ned_m)
         if reason is None:
             goal = np.array(ned_to_xyz(*goal_ned_m))
             try:
-                plan = self._plan_from_reference(t_s, goal)
+                plan = self._plan_from_reference(t_s, goal) if planned is None else planned()
             except InfeasibleError as exc:
                 reason = str(exc)
             else:
@@ -357,6 +366,17 @@ class Mission:
                     plan.certificate,
                 )
         return Event(t_s, EventKind.GOAL_REFUSED, f"goal refused: {reason}")
+
+
+def plan_from_reference(
+    p: ModelParams, t_s: float, now: np.ndarray, goal: np.ndarray, limits: Limits
+) -> Plan:
+    """The move to ``goal`` from a reference whose derivatives at ``t_s`` are ``now`` (5, 3):
+    rest to rest, or from its moving state. Pure: in real time a ground station's goal is
+    planned so beside the loop (:meth:`CompanionCore.request`)."""
+    if np.max(np.abs(now[1:])) < AT_REST:
+        return plan_rest_to_rest(p, now[0], goal, limits, t_s)
+    return plan_from_state(p, t_s, now, goal, limits)
 
 
 def _goal_problem(

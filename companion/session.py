@@ -12,6 +12,7 @@ import functools
 import math
 import time
 from collections.abc import Callable
+from concurrent.futures import Future
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -29,7 +30,7 @@ from companion.link.codec import (
     u32,
 )
 from companion.link.fastpath import servo_frame
-from companion.link.ground_station import GroundStation, Refusal
+from companion.link.ground_station import GroundStation, Pending, Refusal
 from companion.link.telemetry import StateAssembler
 from companion.link.udp import Link
 from companion.log.record import record_request, record_step
@@ -86,6 +87,7 @@ class Session:
         self._step_ms = round(sc.model.control_period_s * 1000)  # one lockstep answer each
         self._heartbeat_steps = round(HEARTBEAT_S / sc.model.control_period_s)
         self.frames = {"plant_rx": 0, "plant_tx": 0}
+        self._planning: list[tuple[Future[Event], Pending]] = []  # goals planned beside the loop
         self.last_summary: dict[str, Any] | None = None
         # state in hand -> command sent, per period: a histogram, so that memory stays flat
         self._latency_us = [0] * LATENCY_BINS_US
@@ -212,17 +214,29 @@ class Session:
         """The ground-station port's heartbeat (with the plant's) and its requests."""
         if self.gcs is not None and heartbeat:
             self.gcs.heartbeat()
+        if any(a.done() for a, _ in self._planning):
+            done = [(a, p) for a, p in self._planning if a.done()]
+            self._planning = [(a, p) for a, p in self._planning if not a.done()]
+            for a, p in done:
+                self._reply(a.result(), p)
         if self.gcs is not None and step % GCS_POLL_STEPS == 0:
             for pending in self.gcs.poll():
                 if isinstance(pending, Refusal):
                     self._event(pending.text)
                     continue
-                event = self.core.request(t_s, pending.request)
-                if self.recorder is not None:
-                    record_request(
-                        self.recorder, self.log_ns(), self._t_ms * 1_000_000, event, pending.request
-                    )
-                pending.reply(event)
+                answer = self.core.request(t_s, pending.request)
+                if isinstance(answer, Future):  # planned beside the loop: answered once in
+                    self._planning.append((answer, pending))
+                else:
+                    self._reply(answer, pending)
+
+    def _reply(self, event: Event, pending: Pending) -> None:
+        """A request's answer: recorded (SPEC 7.4), then sent to the ground station."""
+        if self.recorder is not None:
+            record_request(
+                self.recorder, self.log_ns(), self._t_ms * 1_000_000, event, pending.request
+            )
+        pending.reply(event)
 
     # ---- plant link ----------------------------------------------------------------------
 

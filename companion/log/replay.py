@@ -4,8 +4,9 @@
 scenario stored in the log, exactly as the live session did (every new state once, in
 order, the ground station's goals at the step they were applied), and compares its
 commands and decisions with the recorded ones. Lockstep logs reproduce bit for bit; a
-real-time log's decisions made beside the loop are released in the periods the log says
-they came in (:class:`ReplayedSearches`).
+real-time log's decisions and goals planned beside the loop are released in the periods
+the log says they came in (:class:`ReplayedSearches`), each goal asked for in the period
+it was asked in.
 """
 
 from __future__ import annotations
@@ -23,13 +24,14 @@ from pathlib import Path
 from typing import Any
 
 from companion import scenario as scenario_mod
-from companion.core import CompanionCore
+from companion.core import SUPERSEDED, CompanionCore
 from companion.decision import Situation
 from companion.errors import ConfigError
 from companion.link.codec import new_codec, parse_datagram, u32
 from companion.link.telemetry import StateAssembler
 from companion.link.udp import open_link
 from companion.log.reader import messages, metadata
+from companion.mission import plan_from_reference
 from companion.requests import GoTo, Request, from_record
 
 MOTORS = ("servo1_raw", "servo2_raw", "servo3_raw", "servo4_raw")
@@ -82,7 +84,7 @@ def rerun(
     data = apply_overrides(tomllib.loads(text), overrides or [])
     sc = dataclasses.replace(scenario_mod.parse(data), mode=scenario_mod.Mode(mode))
     realtime = meta.get("versions", {}).get("clock") == "realtime"
-    searches = ReplayedSearches(_decisions_beside(log)) if realtime else None
+    searches = ReplayedSearches(*_taken_beside(log)) if realtime else None
     core = CompanionCore(sc, searches=searches)
     codec = new_codec()
     assembler = StateAssembler()
@@ -95,8 +97,10 @@ def rerun(
     ):
         if m.topic == "/companion/decision":
             d = m.json()
-            if d["kind"] == "goal_request":
-                requests.setdefault(d["t_s"], []).append(GoTo(tuple(d["goal_ned_m"])))
+            if d["kind"] == "goal_request":  # planned beside the loop: asked for earlier
+                found = GOAL_BESIDE.search(d["text"])
+                asked = float(found.group(2)) if found else d["t_s"]
+                requests.setdefault(asked, []).append(GoTo(tuple(d["goal_ned_m"])))
             elif d["kind"] == "gcs_request":
                 requests.setdefault(d["t_s"], []).append(from_record(d["request"]))
             else:  # by the period that carried it (a request's answer: the next one)
@@ -138,33 +142,43 @@ def rerun(
 
 
 BESIDE = re.compile(r"\[on the state at (\d+\.\d+)s, in force \d+\.\d+s later\]$")
+GOAL_BESIDE = re.compile(r"\[planned from the reference at (\d+\.\d+)s, asked at (\d+\.\d+)s\]$")
 
 
-def _decisions_beside(log: str | Path) -> dict[float, float]:
-    """A real-time log's decisions made beside the loop: t_r -> the period they came in."""
-    taken = {}
+def _taken_beside(log: str | Path) -> tuple[dict[float, float], dict[float, float]]:
+    """A real-time log's decisions made beside the loop (t_r -> the period they came in),
+    and its goals planned there (the reference's time they start from -> the period that
+    took their plan; a goal superseded before its plan came in was never taken)."""
+    decisions, goals = {}, {}
     for m in messages(log, ("/companion/decision",)):
         d = m.json()
-        found = BESIDE.search(d.get("text", ""))
-        if found:
-            taken[float(found.group(1))] = float(d["t_s"])
-    return taken
+        text = d.get("text", "")
+        if found := BESIDE.search(text):
+            decisions[float(found.group(1))] = float(d["t_s"])
+        elif (found := GOAL_BESIDE.search(text)) and not text.startswith(SUPERSEDED):
+            goals[float(found.group(1))] = float(d["t_s"])
+    return decisions, goals
 
 
 class ReplayedSearches(Executor):
-    """The decisions of a real-time log as the flight took them: each is made at once, and
-    its answer released in the period the log says it came in (the event's "[on the state
-    at T, in force D later]"); one the flight never took is never released."""
+    """The decisions and goals of a real-time log as the flight took them: each is made at
+    once, and its answer released in the period the log says it came in (the event's "[on
+    the state at T, in force D later]", the goal's "[planned from the reference at T, asked
+    at A]"); one the flight never took is never released."""
 
-    def __init__(self, taken: dict[float, float]) -> None:
+    def __init__(self, taken: dict[float, float], goals: dict[float, float]) -> None:
         self._taken = taken
+        self._goals = goals
         self._held: list[tuple[float, Future[Any], Callable[[], Any]]] = []
 
     def submit(self, fn: Callable[..., Any], /, *args: Any, **kwargs: Any) -> Future[Any]:
-        situation = args[2]  # decide(p, cfg, situation, goal, post), as the core asks
-        assert isinstance(situation, Situation)
         future: Future[Any] = Future()
-        at = self._taken.get(round(situation.t_r_s, 3), math.inf)
+        if fn is plan_from_reference:  # (p, from_s, reference, goal, limits), as the core asks
+            at = self._goals.get(round(args[1], 3), math.inf)
+        else:  # decide(p, cfg, situation, goal, post)
+            situation = args[2]
+            assert isinstance(situation, Situation)
+            at = self._taken.get(round(situation.t_r_s, 3), math.inf)
         try:
             result = fn(*args, **kwargs)
         except Exception as exc:  # handed on as the thread would

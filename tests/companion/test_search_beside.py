@@ -1,5 +1,6 @@
-"""The re-plan search beside the control loop (real time): the core flies on while it runs
-and takes its answer, planned on the state at t_r, in the period the answer is in."""
+"""The searches beside the control loop (real time): the core flies on while they run. The
+re-plan, planned on the state at t_r, is taken in the period its answer is in; a ground
+station's goal, planned from the reference a little ahead, is flown from there on."""
 
 from __future__ import annotations
 
@@ -20,7 +21,10 @@ from companion import scenario as cs
 from companion.core import CompanionCore
 from companion.errors import InfeasibleError
 from companion.events import Event, EventKind
-from companion.requests import Land, Terminate
+from companion.frames import ned_to_xyz
+from companion.log.replay import GOAL_BESIDE
+from companion.mission import plan_from_reference
+from companion.requests import GoTo, Land, Terminate
 from companion.searches import SearchesAfterSend, WorkerGoneError
 from companion.state import state_vector
 from sitl import scenario as ss
@@ -403,3 +407,135 @@ def _state(pid: int) -> str:
         return Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
     except OSError:
         return "Z"
+
+
+# ---- a ground station's goal, planned beside the loop ----------------------------------
+
+GOAL_NED = (-1.0, 0.5, -0.5)
+
+
+def fly_asking(
+    held: HeldSearches,
+    asks: dict[float, tuple[float, float, float]],
+    finish_at: float,
+    until: float,
+) -> tuple[dict[float, Any], list[Event]]:
+    """paper-lab beside the loop: the decision at t_r answered the period after it was
+    asked, goals asked at the times of ``asks``, their plans held until ``finish_at``."""
+    core = CompanionCore(cs.load(PAPER_LAB), searches=held)
+    answers: dict[float, Any] = {}
+
+    def each(t: float) -> None:
+        if core._search is not None and not core._search.future.done():
+            held.finish()  # the decision (no goal is asked before it has been taken)
+        if t in asks:
+            answers[t] = core.request(t, GoTo(asks[t]))
+        if abs(t - finish_at) < 1e-9:
+            held.finish()
+
+    events = fly(core, until, each)
+    return answers, events
+
+
+def test_a_goal_is_planned_beside_the_loop_from_the_reference_ahead() -> None:
+    held = HeldSearches()
+    seen: dict[str, Any] = {}
+    core = CompanionCore(cs.load(PAPER_LAB), searches=held)
+
+    def each(t: float) -> None:
+        if core._search is not None and not core._search.future.done():
+            held.finish()
+        if t == 12.0:
+            seen["answer"] = core.request(t, GoTo(GOAL_NED))
+            seen["ahead"] = core.mission.reference_at(12.25)  # what it is planned from
+            seen["limits"] = core.mission.limits()
+            seen["waiting"] = len(held.waiting)
+        if t == 12.1:
+            seen["pending"] = not seen["answer"].done()
+            held.finish()
+
+    events = fly(core, 12.5, each)
+    assert seen["waiting"] == 1 and seen["pending"]  # the loop flew on while it was planned
+    answer = seen["answer"].result()
+    assert answer.kind is EventKind.GOAL_ACCEPTED and answer.t_s == 12.105
+    assert answer.text.endswith("[planned from the reference at 12.250s, asked at 12.000s]")
+    assert answer in events  # out of the step that took it
+    goal = np.array(ned_to_xyz(*GOAL_NED))
+    alone = plan_from_reference(core.params, 12.25, seen["ahead"], goal, seen["limits"])
+    flown = core.mission.trajectory(12.3)
+    assert flown is not None and flown.t0_s == 12.25
+    assert np.array_equal(flown.coeffs, alone.trajectory.coeffs)
+    assert answer.certificate == alone.certificate
+    assert alone.certificate.binding.startswith("motor")  # under the post-fault bounds
+    np.testing.assert_allclose(flown.derivs(12.25), seen["ahead"], atol=1e-9)  # continuous
+
+
+@pytest.mark.parametrize(
+    ("asks", "finish_at", "why"),
+    [
+        ({12.0: GOAL_NED}, 12.4, "planned too late (0.155 s after its start)"),
+        ({6.0: GOAL_NED}, 6.6, "changed while it was planned"),  # t_r came in between
+        ({12.0: GOAL_NED, 12.05: (-1.2, 0.0, -0.5)}, 12.1, "superseded by a later goal"),
+    ],
+)
+def test_a_goal_planned_beside_the_loop_is_refused_if_it_no_longer_fits(
+    asks: dict[float, tuple[float, float, float]], finish_at: float, why: str
+) -> None:
+    answers, events = fly_asking(HeldSearches(), asks, finish_at, finish_at + 0.1)
+    first = answers[min(asks)].result()
+    assert first.kind is EventKind.GOAL_REFUSED and why in first.text, first.text
+    assert GOAL_BESIDE.search(first.text)  # the replay asks for it when it was asked
+    if len(asks) > 1:  # the later goal is flown
+        later = answers[max(asks)].result()
+        assert later.kind is EventKind.GOAL_ACCEPTED and later in events
+
+
+def test_in_lockstep_a_goal_is_planned_in_its_period() -> None:
+    core = CompanionCore(cs.load(PAPER_LAB))
+    answers: dict[float, Any] = {}
+
+    def each(t: float) -> None:
+        if t == 12.0:
+            answers[t] = core.request(t, GoTo(GOAL_NED))
+
+    fly(core, 12.05, each)
+    answer = answers[12.0]
+    assert isinstance(answer, Event) and answer.kind is EventKind.GOAL_ACCEPTED
+    assert "planned from the reference" not in answer.text
+
+
+def test_a_goal_planned_beside_the_loop_under_bounds_since_changed_is_refused() -> None:
+    """A diagnosis (Γ̂, so the bounds of (30)) without a new reference in between."""
+    held = HeldSearches()
+    core = CompanionCore(cs.load(PAPER_LAB), searches=held)
+    answers: dict[float, Any] = {}
+
+    def each(t: float) -> None:
+        if t == 3.0:
+            answers[t] = core.request(t, GoTo(GOAL_NED))
+            core.mission.gamma = (1.0, 0.7, 1.0, 1.0)
+            held.finish()
+
+    events = fly(core, 3.1, each)
+    answer = answers[3.0].result()
+    assert answer.kind is EventKind.GOAL_REFUSED and answer in events
+    assert "the bounds changed while it was planned" in answer.text
+
+
+def test_a_bug_in_a_goal_planned_beside_the_loop_refuses_the_goal_only() -> None:
+    held = HeldSearches()
+    core = CompanionCore(cs.load(PAPER_LAB), searches=held)
+    answers: dict[float, Any] = {}
+
+    def each(t: float) -> None:
+        if t == 3.0:
+            answers[t] = core.request(t, GoTo(GOAL_NED))
+            held.waiting = [(f, lambda *a: 1 / 0, args) for f, _, args in held.waiting]
+            held.finish()
+
+    events = fly(core, 3.5, each)
+    answer = answers[3.0].result()
+    assert answer.kind is EventKind.GOAL_REFUSED and answer in events
+    assert "its planning failed (ZeroDivisionError" in answer.text
+    assert not core.motors_stopped  # flying on, to the mission's goal
+    assert not np.array_equal(core.mission.goal_xyz, ned_to_xyz(*GOAL_NED))

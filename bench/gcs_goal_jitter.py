@@ -1,0 +1,111 @@
+"""Real time with a ground station: goals sent after the fault, and the intervals between
+the commands the companion sends around each (read back from the log).
+
+    OPENBLAS_NUM_THREADS=1 python bench/gcs_goal_jitter.py [--baseline CHECKOUT]
+
+paper-lab in ftc+replan, 20 s: after its fault (t_r ~6.4 s) the plans count the tilt's
+thrust and search on exact extrema, so a goal costs 6-50 ms of planning. Three goals
+(``SET_POSITION_TARGET_LOCAL_NED``, as MAVProxy's ``position`` sends) at 9, 10 and 13 s of
+the flight (the second while the first is flown); for each, the longest interval between
+commands from when it was asked to 0.5 s later. ``--baseline`` flies another checkout
+first, then this one.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import re
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+from pymavlink import mavutil
+from realtime_jitter import SERVO_OUTPUT_RAW
+
+from companion import scenario as scenario_mod
+from companion.log.reader import messages
+
+GOALS = ((9.0, (-1.0, 0.5, -0.5)), (10.0, (-0.5, -0.5, -0.6)), (13.0, (-1.5, 0.0, -0.5)))
+WINDOW_S = 0.5
+IGNORE_POS = 0b110111111000  # SET_POSITION_TARGET_LOCAL_NED: position only
+
+
+def fly(folder: Path, checkout: Path | None) -> list[str]:
+    sc = folder / "gcs.toml"
+    text = scenario_mod.find("paper-lab").read_text()
+    sc.write_text(re.sub(r"duration_s = [0-9.]+", "duration_s = 20.0", text))
+    env = dict(os.environ, PYTHONUNBUFFERED="1", OPENBLAS_NUM_THREADS="1")
+    if checkout is not None:
+        env["PYTHONPATH"] = str(checkout)
+    log = folder / f"{'base' if checkout else 'this'}.mcap"
+    plant = subprocess.Popen(
+        [sys.executable, "-m", "sitl", "--listen", "udpin:127.0.0.1:0", "--realtime",
+         "--scenario", str(sc)],
+        stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True, env=env, cwd=checkout,
+    )  # fmt: skip
+    assert plant.stdout is not None
+    port = int(plant.stdout.readline().split("udpin:127.0.0.1:")[1].split()[0])
+    comp = subprocess.Popen(
+        [sys.executable, "-m", "companion.cli.companion", "--plant", f"udpout:127.0.0.1:{port}",
+         "--gcs", "udpin:127.0.0.1:0", "--realtime", "--scenario", str(sc), "--record",
+         str(log), "--result", str(folder / "result.json")],
+        stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True, env=env, cwd=checkout,
+    )  # fmt: skip
+    assert comp.stdout is not None
+    gcs_port = int(comp.stdout.readline().rsplit(":", 1)[1])
+    gcs = mavutil.mavlink_connection(f"udpout:127.0.0.1:{gcs_port}", source_system=255)
+    mav = mavutil.mavlink
+    gcs.mav.heartbeat_send(mav.MAV_TYPE_GCS, mav.MAV_AUTOPILOT_INVALID, 0, 0, 0)
+    t0 = time.monotonic()
+    for at_s, (n, e, d) in GOALS:
+        while time.monotonic() - t0 < at_s:
+            gcs.recv_match(blocking=True, timeout=0.05)  # keep the port's traffic read
+        frame, mask = mav.MAV_FRAME_LOCAL_NED, IGNORE_POS
+        gcs.mav.set_position_target_local_ned_send(0, 1, 1, frame, mask, n, e, d, *[0] * 8)
+    comp.communicate(timeout=120)
+    plant.terminate()
+    plant.wait()
+    gcs.close()
+    sent = [  # (wall ns at sending, the command's time_usec) of every SERVO_OUTPUT_RAW
+        (m.log_ns, int.from_bytes(m.data[10:14], "little"))  # time_usec: a uint32
+        for m in messages(log, ("/mavlink/companion_to_plant",))
+        if int.from_bytes(m.data[7:10], "little") == SERVO_OUTPUT_RAW
+    ]
+    wall = np.array([w for w, _ in sent], dtype=np.int64)
+    sim_s = np.array([t for _, t in sent]) / 1e6
+    gaps_ms = np.diff(wall) / 1e6
+    lines = []
+    for m in messages(log, ("/companion/decision",)):
+        d = m.json()
+        if d["kind"] != "goal_request":
+            continue
+        found = re.search(r"asked at (\d+\.\d+)s\]$", d["text"])
+        asked_s = float(found.group(1)) if found else float(d["t_s"])
+        near = (sim_s[1:] >= asked_s) & (sim_s[1:] <= asked_s + WINDOW_S)
+        worst = float(gaps_ms[near].max()) if near.any() else float("nan")
+        lines.append(
+            f"goal at {asked_s:6.3f} s: longest interval {worst:5.2f} ms ({d['text'][:60]})"
+        )
+    lines.append(f"flight: max {gaps_ms.max():.2f} ms, {int((gaps_ms > 10.0).sum())} gaps > 10 ms")
+    return lines
+
+
+def main() -> int:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--baseline", type=Path, default=None, metavar="CHECKOUT")
+    args = p.parse_args()
+    setups = {"baseline": args.baseline.resolve()} if args.baseline else {}
+    setups["this"] = None  # type: ignore[assignment]
+    with tempfile.TemporaryDirectory() as tmp:
+        for label, checkout in setups.items():
+            for line in fly(Path(tmp), checkout):
+                print(f"  {label:<8}: {line}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
