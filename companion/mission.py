@@ -6,13 +6,15 @@ A new goal is planned from the current reference, at rest (rest to rest) or movi
 (the moving-state planner). A route (the scenario's ``waypoints_ned_m`` after the goal,
 or a mission from a ground station) is flown as successive minimum-time moves, each
 planned when the last one is reached, under the bounds in force then: after a fault,
-under (30).
+under (30). In real time the next leg is planned beside the loop while the one before is
+flown (:meth:`Mission.plan_leg_beside`).
 """
 
 from __future__ import annotations
 
 import math
 from collections.abc import Callable
+from concurrent.futures import Future
 from dataclasses import dataclass, replace
 
 import numpy as np
@@ -37,6 +39,7 @@ JOIN_MIN_HEIGHT_M = 0.1  # a hold lower than this is taken at the start's height
 LAND_SPEED_MPS = 0.2  # average descent speed of a landing
 DEFAULT_RADIUS_M = 0.1  # a waypoint is reached this close (a mission item's radius 0)
 Gamma = tuple[float, float, float, float]
+PlanInputs = tuple[bytes, bytes, Limits]  # a rest-to-rest plan's: reference, goal, bounds
 
 
 @dataclass(frozen=True)
@@ -83,7 +86,9 @@ class Mission:
         self._reached_at_s: float | None = None
         self.landing = False
         self.route_complete = False  # the stored route has been flown to its end
-        self._ahead: tuple[tuple[bytes, bytes, Limits], Plan] | None = None  # plan_ahead's
+        self._ahead: tuple[PlanInputs, Plan] | None = None  # plan_ahead's
+        self._leg_ahead: tuple[PlanInputs, Future[Plan]] | None = None  # plan_leg_beside's
+        self._leg_asked: tuple[object, ...] | None = None  # what it was last asked on
 
     def limits(self, gamma: Gamma | None = None) -> Limits:
         """The plan bounds under ``gamma`` (default: the Γ̂ in force); a plan under a
@@ -166,9 +171,48 @@ class Mission:
             return None
         return ahead[1].starting_at(t_s)
 
-    def _plan_inputs(self, t_s: float) -> tuple[bytes, bytes, Limits]:
-        """What :meth:`_plan_from_reference` plans the move from, but its start time."""
-        return self.reference_at(t_s).tobytes(), self.goal_xyz.tobytes(), self.limits()
+    def _plan_inputs(self, t_s: float, goal: np.ndarray | None = None) -> PlanInputs:
+        """What :meth:`_plan_from_reference` plans a move to ``goal`` (default: the
+        mission's) from, but its start time."""
+        goal = self.goal_xyz if goal is None else goal
+        return self.reference_at(t_s).tobytes(), goal.tobytes(), self.limits()
+
+    def plan_leg_beside(self, submit: Callable[..., Future[Plan]]) -> None:
+        """Real time: have the route's next leg planned by ``submit`` (the decision's
+        worker, beside the loop) as soon as the one before it is flown, from the reference
+        at rest at that one's end, so that the period that reaches it takes the plan instead
+        of making it (after a fault a leg's plan counts the tilt's thrust and searches on
+        exact extrema: 6.6 ms in-process, more than a period in real time). Asked again
+        whenever what it would be planned from changes (a decision, a diagnosis, a new
+        route); the leg takes it only if made from the reference, goal and bounds it
+        starts from (:meth:`_leg_planned`), so it is the same plan either way, bit for bit.
+        Cheap when nothing changed: the companion calls this once a period's command is out."""
+        asked = (self.revision, self.gamma, self.yaw_shift_max, self.pwm_reserve,
+                 self.pending, self.landing, tuple(self.queue[:1]))  # fmt: skip
+        if asked == self._leg_asked:
+            return
+        self._leg_asked, self._leg_ahead = asked, None
+        if self.pending or self.landing or not self.queue:
+            return
+        rest_s = self.rest_at_s()
+        now = self.reference_at(rest_s + 1.0)  # at rest: its end, whenever it is reached
+        if np.max(np.abs(now[1:])) >= AT_REST:
+            return
+        goal, limits = np.array(ned_to_xyz(*self.queue[0].goal_ned_m)), self.limits()
+        plan = submit(plan_rest_to_rest, self.params, now[0], goal, limits, rest_s)
+        self._leg_ahead = ((now.tobytes(), goal.tobytes(), limits), plan)
+
+    def _leg_planned(self, t_s: float, goal: np.ndarray) -> Plan | None:
+        """The leg to ``goal`` planned beside the loop, if in and made from the reference,
+        goal and bounds of ``t_s`` (raises the planner's InfeasibleError as planning here
+        would; a plan that failed otherwise is made here again)."""
+        ahead, self._leg_ahead = self._leg_ahead, None
+        if ahead is None or not ahead[1].done() or ahead[0] != self._plan_inputs(t_s, goal):
+            return None
+        error = ahead[1].exception()
+        if error is not None and not isinstance(error, InfeasibleError):
+            return None
+        return ahead[1].result().starting_at(t_s)
 
     def join(self, t_s: float, measured: np.ndarray) -> list[Event]:
         """The first state the companion sees, as flat derivatives (5, 3). A flight that
@@ -267,7 +311,7 @@ class Mission:
         goal = np.array(ned_to_xyz(*w.goal_ned_m))
         self.current_seq = w.seq
         try:
-            plan = self._plan_from_reference(t_s, goal)
+            plan = self._leg_planned(t_s, goal) or self._plan_from_reference(t_s, goal)
         except InfeasibleError as exc:
             self.queue = []
             return Event(t_s, EventKind.REQUEST_REFUSED, f"mission item {w.seq} refused: {exc}")

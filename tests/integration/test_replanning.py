@@ -172,17 +172,20 @@ def test_in_real_time_the_decision_is_made_beside_the_loop(
     sitl_factory: Any, tmp_path: Path
 ) -> None:
     """The two processes on the wall clock: the companion flies on while its decision runs
-    in a worker process, and takes the re-plan, made on the state at t_r, when it is ready."""
-    log = tmp_path / "rt.mcap"
+    in a worker process, and takes the re-plan, made on the state at t_r, when it is ready;
+    the route after the goal has its legs planned there too (Mission.plan_leg_beside)."""
+    log, routed = tmp_path / "rt.mcap", tmp_path / "paper-lab-route.toml"
+    route = "waypoints_ned_m = [[-1.5, 0.8, -0.7], [-0.5, 0.8, -0.5]]\n"
+    routed.write_text(PAPER_LAB.read_text().replace("[mission]\n", "[mission]\n" + route))
     r = fly(
         sitl_factory,
         tmp_path,
-        PAPER_LAB,
+        routed,
         "--mode",
         "ftc+replan",
         "--realtime",
         "--duration-s",
-        "12",
+        "15",
         "--record",
         str(log),
         plant_args=("--realtime",),
@@ -194,7 +197,11 @@ def test_in_real_time_the_decision_is_made_beside_the_loop(
     t_r = r["t_r_s"]
     assert f"[on the state at {t_r:.3f}s, in force " in first["text"]
     assert r["replanned"] is True and min(first["certificate"]["margins"].values()) >= 0.0
-    # Offline, the re-run takes each decision in the period the flight took it.
+    legs = [d for d in decisions(log) if d["text"].startswith("plan (mission item")]
+    assert [d["text"][:20] for d in legs] == ["plan (mission item 0", "plan (mission item 1"]
+    assert all(d["t_s"] > t_r and min(d["certificate"]["margins"].values()) >= 0 for d in legs)
+    # Offline, the re-run takes each decision in the period the flight took it, and plans
+    # each leg in its period: the same legs.
     assert rerun(log).differences == []
 
 

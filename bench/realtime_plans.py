@@ -1,14 +1,16 @@
-"""Real time with a ground station: goals sent after the fault, and the intervals between
-the commands the companion sends around each (read back from the log).
+"""Real time with plans made after a fault: the intervals between the commands the
+companion sends around each plan (read back from the log).
 
-    OPENBLAS_NUM_THREADS=1 python bench/gcs_goal_jitter.py [--baseline CHECKOUT]
+    OPENBLAS_NUM_THREADS=1 python bench/realtime_plans.py [--route] [--baseline CHECKOUT]
 
 paper-lab in ftc+replan, 20 s: after its fault (t_r ~6.4 s) the plans count the tilt's
-thrust and search on exact extrema, so a goal costs 6-50 ms of planning. Three goals
-(``SET_POSITION_TARGET_LOCAL_NED``, as MAVProxy's ``position`` sends) at 9, 10 and 13 s of
-the flight (the second while the first is flown); for each, the longest interval between
-commands from when it was asked to 0.5 s later. ``--baseline`` flies another checkout
-first, then this one.
+thrust and search on exact extrema, so a plan costs 6-50 ms. Three goals from a ground
+station (``SET_POSITION_TARGET_LOCAL_NED``, as MAVProxy's ``position`` sends) at 9, 10 and
+13 s of the flight (the second while the first is flown); or, with ``--route``, no goals
+but a route of three waypoints after the mission's goal (a leg planned as the last one is
+reached). For each goal or leg, the longest interval between commands from when it was
+asked (a leg: the period that took its plan) to 0.5 s later. ``--baseline`` flies another
+checkout first, then this one.
 """
 
 from __future__ import annotations
@@ -30,14 +32,19 @@ from companion import scenario as scenario_mod
 from companion.log.reader import messages
 
 GOALS = ((9.0, (-1.0, 0.5, -0.5)), (10.0, (-0.5, -0.5, -0.6)), (13.0, (-1.5, 0.0, -0.5)))
+ROUTE = "waypoints_ned_m = [[-1.5, 0.8, -0.7], [-0.5, 0.8, -0.5], [-0.5, -0.5, -0.6]]\n"
 WINDOW_S = 0.5
 IGNORE_POS = 0b110111111000  # SET_POSITION_TARGET_LOCAL_NED: position only
 
 
-def fly(folder: Path, checkout: Path | None) -> list[str]:
-    sc = folder / "gcs.toml"
-    text = scenario_mod.find("paper-lab").read_text()
-    sc.write_text(re.sub(r"duration_s = [0-9.]+", "duration_s = 20.0", text))
+def fly(folder: Path, checkout: Path | None, route: bool = False) -> list[str]:
+    sc = folder / "plans.toml"
+    text = re.sub(
+        r"duration_s = [0-9.]+", "duration_s = 20.0", scenario_mod.find("paper-lab").read_text()
+    )
+    if route:
+        text = text.replace("[mission]\n", "[mission]\n" + ROUTE)
+    sc.write_text(text)
     env = dict(os.environ, PYTHONUNBUFFERED="1", OPENBLAS_NUM_THREADS="1")
     if checkout is not None:
         env["PYTHONPATH"] = str(checkout)
@@ -61,7 +68,7 @@ def fly(folder: Path, checkout: Path | None) -> list[str]:
     mav = mavutil.mavlink
     gcs.mav.heartbeat_send(mav.MAV_TYPE_GCS, mav.MAV_AUTOPILOT_INVALID, 0, 0, 0)
     t0 = time.monotonic()
-    for at_s, (n, e, d) in GOALS:
+    for at_s, (n, e, d) in () if route else GOALS:
         while time.monotonic() - t0 < at_s:
             gcs.recv_match(blocking=True, timeout=0.05)  # keep the port's traffic read
         frame, mask = mav.MAV_FRAME_LOCAL_NED, IGNORE_POS
@@ -81,28 +88,29 @@ def fly(folder: Path, checkout: Path | None) -> list[str]:
     lines = []
     for m in messages(log, ("/companion/decision",)):
         d = m.json()
-        if d["kind"] != "goal_request":
+        if d["kind"] != "goal_request" and not d["text"].startswith("plan (mission item"):
             continue
         found = re.search(r"asked at (\d+\.\d+)s\]$", d["text"])
         asked_s = float(found.group(1)) if found else float(d["t_s"])
         near = (sim_s[1:] >= asked_s) & (sim_s[1:] <= asked_s + WINDOW_S)
         worst = float(gaps_ms[near].max()) if near.any() else float("nan")
-        lines.append(
-            f"goal at {asked_s:6.3f} s: longest interval {worst:5.2f} ms ({d['text'][:60]})"
-        )
-    lines.append(f"flight: max {gaps_ms.max():.2f} ms, {int((gaps_ms > 10.0).sum())} gaps > 10 ms")
+        lines.append(f"{asked_s:6.3f} s: longest interval {worst:5.2f} ms ({d['text'][:60]})")
+    late = np.flatnonzero(gaps_ms > 10.0)
+    at = ", ".join(f"{sim_s[k + 1]:.3f}" for k in late[:8])  # the command that came late
+    lines.append(f"flight: max {gaps_ms.max():.2f} ms, {late.size} gaps > 10 ms (at {at or '-'} s)")
     return lines
 
 
 def main() -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--baseline", type=Path, default=None, metavar="CHECKOUT")
+    p.add_argument("--route", action="store_true", help="a route's legs, not goals")
     args = p.parse_args()
     setups = {"baseline": args.baseline.resolve()} if args.baseline else {}
     setups["this"] = None  # type: ignore[assignment]
     with tempfile.TemporaryDirectory() as tmp:
         for label, checkout in setups.items():
-            for line in fly(Path(tmp), checkout):
+            for line in fly(Path(tmp), checkout, args.route):
                 print(f"  {label:<8}: {line}")
     return 0
 
