@@ -30,7 +30,7 @@ from companion.fdd.evidence import LINK_GOOD_SHARE, LINK_MIN_SHARE, LinkQuality
 from companion.fdd.ukf import Estimate, FaultEstimator
 from companion.frames import ned_to_xyz
 from companion.heading import to_heading_frame
-from companion.mission import Mission, plan_from_reference
+from companion.mission import Mission, plan_from_reference, plan_landing
 from companion.model import ModelParams
 from companion.planning.certificate import Certificate
 from companion.planning.planner import Plan
@@ -99,7 +99,7 @@ UNTRUSTED_AFTER_GROUND_S = 1.0
 FORECAST_DT_S = 0.01  # grid of the feedback forecast at t_r
 FORECAST_SETTLE_S = 2.0  # the forecast runs on this long after the reference comes to rest
 FORECAST_MAX_S = 20.0
-SUPERSEDED = "goal refused: superseded by a later goal"
+SUPERSEDED = "superseded by a later request"  # a goal or landing still being planned
 GOAL_LEAD_S = 0.25  # real time: a goal is planned beside the loop from the reference this far on
 GOAL_LATE_S = 0.1  # and flown if its plan comes no later than this after that: else refused
 MAX_INTEGRATION_STEP_S = 0.05  # a gap in the telemetry never winds the integrators up further
@@ -133,12 +133,12 @@ class _Search:
 
 @dataclass(frozen=True)
 class _Goal:
-    """A ground station's goal planned beside the loop (real time), from the reference at
-    ``from_s`` under ``limits``; ``answer`` is what the request returned."""
+    """A ground station's goal or landing planned beside the loop (real time), from the
+    reference at ``from_s`` under ``limits``; ``answer`` is what the request returned."""
 
     asked_s: float
     from_s: float
-    goal_ned_m: tuple[float, float, float]
+    request: GoTo | Land
     revision: int
     limits: Limits
     plan: Future[Plan]
@@ -152,6 +152,14 @@ class _Goal:
         )  # fmt: skip
         self.answer.set_result(event)
         return event
+
+
+def _refusal(t_s: float, req: GoTo | Land, why: str) -> Event:
+    """A goal or landing planned beside the loop, refused: as :meth:`Mission.new_goal` and
+    :meth:`Mission.land` refuse theirs."""
+    if isinstance(req, Land):
+        return Event(t_s, EventKind.REQUEST_REFUSED, f"land refused: {why}")
+    return Event(t_s, EventKind.GOAL_REFUSED, f"goal refused: {why}")
 
 
 class CompanionCore:
@@ -217,10 +225,12 @@ class CompanionCore:
         if est.reset is not None:
             events.append(Event(t_s, EventKind.ESTIMATOR_RESET, f"FDD reset: {est.reset}"))
         events.extend(self._link_events(t_s))
-        if self._search is not None and self._search.future.done():
-            events.append(self._conclude(t_s, self._search))
+        # a ground station's goal or landing first: asked after the decision's search began,
+        # it is the later wish, and the decision, made on the reference it replaces, is dropped
         if self._goal is not None and self._goal.plan.done():
             events.append(self._take_goal(t_s, self._goal))
+        if self._search is not None and self._search.future.done():
+            events.append(self._conclude(t_s, self._search))
         events.extend(self._diagnosis_events(t_s, x, est))
         events.extend(self.mission.advance(t_s, x[POSITION]))
         derivs, started = self.mission.reference(t_s)
@@ -646,45 +656,51 @@ class CompanionCore:
 
     def request(self, t_s: float, req: Request) -> Event | Future[Event]:
         """A ground station's request (companion/requests.py), carried out or refused; the
-        event also comes out of the next step. With ``searches`` (real time) a goal is
-        planned beside the loop instead, from the reference :data:`GOAL_LEAD_S` on (a plan
-        under the post-fault bounds takes 6-50 ms, periods of the loop): the answer is then
-        a future, which the step that takes the plan completes (:meth:`_take_goal`)."""
+        event also comes out of the next step. With ``searches`` (real time) a goal or a
+        landing is planned beside the loop instead, from the reference :data:`GOAL_LEAD_S`
+        on (a plan under the post-fault bounds takes 6-50 ms, periods of the loop): the
+        answer is then a future, which the step that takes the plan completes
+        (:meth:`_take_goal`)."""
         self.settle()
-        if self.searches is not None and isinstance(req, GoTo) and self._flyable(req):
+        if self.searches is not None and isinstance(req, GoTo | Land) and self._flyable(req):
             return self._goal_beside(t_s, req)
         event = self._carry_out(t_s, req)
         self.report(event)
         return event
 
-    def _flyable(self, req: GoTo) -> bool:
-        """Whether :meth:`_carry_out` would plan ``req`` rather than refuse it at once."""
-        return (
-            not self.motors_stopped
-            and self._recovery is None
-            and self.mission.goal_problem(req.goal_ned_m) is None
-        )
+    def _flyable(self, req: GoTo | Land) -> bool:
+        """Whether :meth:`_carry_out` would plan ``req`` rather than answer it at once."""
+        if self.motors_stopped or self._recovery is not None:
+            return False
+        if isinstance(req, Land):
+            return not self.mission.landing
+        return self.mission.goal_problem(req.goal_ned_m) is None
 
-    def _goal_beside(self, t_s: float, req: GoTo) -> Future[Event]:
+    def _goal_beside(self, t_s: float, req: GoTo | Land) -> Future[Event]:
         assert self.searches is not None
-        if self._goal is not None:  # the latest goal is the one wanted
-            self.report(self._goal.answered(Event(t_s, EventKind.GOAL_REFUSED, SUPERSEDED)))
+        if self._goal is not None:  # the latest request is the one wanted
+            self.report(self._goal.answered(_refusal(t_s, self._goal.request, SUPERSEDED)))
         m, from_s = self.mission, t_s + GOAL_LEAD_S
-        goal, limits = np.array(ned_to_xyz(*req.goal_ned_m)), m.limits()
-        plan = self.searches.submit(
-            plan_from_reference, self.params, from_s, m.reference_at(from_s), goal, limits
-        )
-        self._goal = _Goal(t_s, from_s, req.goal_ned_m, m.revision, limits, plan, Future())
+        now, limits = m.reference_at(from_s), m.limits()
+        if isinstance(req, Land):
+            plan = self.searches.submit(plan_landing, self.params, from_s, now, limits)
+        else:
+            goal = np.array(ned_to_xyz(*req.goal_ned_m))
+            plan = self.searches.submit(plan_from_reference, self.params, from_s, now, goal, limits)
+        self._goal = _Goal(t_s, from_s, req, m.revision, limits, plan, Future())
         return self._goal.answer
 
     def _take_goal(self, t_s: float, g: _Goal) -> Event:
-        """A goal planned beside the loop: flown (from ``g.from_s`` on, or from now if its
-        plan came later), or refused if what it was planned from has changed meanwhile."""
+        """A goal or landing planned beside the loop: flown (from ``g.from_s`` on, or from
+        now if its plan came later), or refused if what it was planned from has changed
+        meanwhile."""
         self._goal = None
         why = self._goal_stale(t_s, g)
         if why:
-            return g.answered(Event(t_s, EventKind.GOAL_REFUSED, f"goal refused: {why}"))
-        return g.answered(self.mission.new_goal(t_s, g.goal_ned_m, g.plan.result))
+            return g.answered(_refusal(t_s, g.request, why))
+        if isinstance(g.request, Land):
+            return g.answered(self.mission.land(t_s, g.plan.result, g.from_s))
+        return g.answered(self.mission.new_goal(t_s, g.request.goal_ned_m, g.plan.result))
 
     def _goal_stale(self, t_s: float, g: _Goal) -> str:
         error = g.plan.exception()

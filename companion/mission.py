@@ -321,30 +321,29 @@ class Mission:
         self.plan = self.plan or plan
         return self.adopt(plan, t_s, f"mission item {w.seq}")
 
-    def land(self, t_s: float) -> Event:
-        """Plan down to the ground below the reference in force; the route is dropped. From
-        rest, the descent is the rest-to-rest shape (48) stretched to ``LAND_SPEED_MPS`` on
-        average: a minimum-time descent would bring the motors to their lower bound, and
-        with no thrust there is no attitude control to hold the position."""
+    def land(
+        self, t_s: float, planned: Callable[[], Plan] | None = None, from_s: float | None = None
+    ) -> Event:
+        """Plan down to the ground below the reference in force (:func:`plan_landing`); the
+        route is dropped. ``planned`` gives the descent planned beside the loop from the
+        reference at ``from_s`` (it raises what the planner raised) instead of planning here."""
         if self.landing:  # already coming down (a ground station may send it again)
             return Event(t_s, EventKind.COMMAND, "landing already under way")
-        here = self.reference_at(t_s)[0]
-        ground = np.array([here[0], here[1], 0.0])
+        at_s = t_s if from_s is None else from_s
+        now = self.reference_at(at_s)
         try:
-            plan = self._plan_from_reference(t_s, ground)
+            plan = (
+                plan_landing(self.params, at_s, now, self.limits())
+                if planned is None
+                else planned()
+            )
         except InfeasibleError as exc:
             return Event(t_s, EventKind.REQUEST_REFUSED, f"land refused: {exc}")
-        slow_s = float(here[2]) / LAND_SPEED_MPS
-        if self._at_rest(t_s) and slow_s > plan.certificate.t_f_s:
-            traj = rest_to_rest_trajectory(here, ground, t_s, slow_s)
-            plan = Plan(
-                traj, certify(self.params, self.limits(), traj, "closed-form", "landing speed")
-            )
         self._drop_route()
         self.landing = True
-        self.goal_xyz = ground
+        self.goal_xyz = _ground_below(now[0])
         self.adopt(plan, t_s, "land")
-        n, e = (round(v, 2) + 0.0 for v in xyz_to_ned(*ground)[:2])  # no "-0.00"
+        n, e = (round(v, 2) + 0.0 for v in xyz_to_ned(*self.goal_xyz)[:2])  # no "-0.00"
         return Event(
             t_s, EventKind.COMMAND,
             f"landing at ({n:.2f}, {e:.2f}) NED: t_f {plan.certificate.t_f_s:.2f}s",
@@ -421,6 +420,25 @@ def plan_from_reference(
     if np.max(np.abs(now[1:])) < AT_REST:
         return plan_rest_to_rest(p, now[0], goal, limits, t_s)
     return plan_from_state(p, t_s, now, goal, limits)
+
+
+def plan_landing(p: ModelParams, t_s: float, now: np.ndarray, limits: Limits) -> Plan:
+    """The descent to the ground below a reference whose derivatives at ``t_s`` are ``now``
+    (5, 3). From rest it is the rest-to-rest shape (48) stretched to ``LAND_SPEED_MPS`` on
+    average: a minimum-time descent would bring the motors to their lower bound, and with
+    no thrust there is no attitude control to hold the position. Pure, as
+    :func:`plan_from_reference`: in real time a landing is planned beside the loop."""
+    here, ground = now[0], _ground_below(now[0])
+    plan = plan_from_reference(p, t_s, now, ground, limits)
+    slow_s = float(here[2]) / LAND_SPEED_MPS
+    if np.max(np.abs(now[1:])) < AT_REST and slow_s > plan.certificate.t_f_s:
+        traj = rest_to_rest_trajectory(here, ground, t_s, slow_s)
+        plan = Plan(traj, certify(p, limits, traj, "closed-form", "landing speed"))
+    return plan
+
+
+def _ground_below(here_xyz: np.ndarray) -> np.ndarray:
+    return np.array([here_xyz[0], here_xyz[1], 0.0])
 
 
 def _goal_problem(

@@ -31,7 +31,7 @@ from companion.link.codec import new_codec, parse_datagram, u32
 from companion.link.telemetry import StateAssembler
 from companion.link.udp import open_link
 from companion.log.reader import messages, metadata
-from companion.mission import plan_from_reference
+from companion.mission import plan_from_reference, plan_landing
 from companion.requests import GoTo, Request, from_record
 
 MOTORS = ("servo1_raw", "servo2_raw", "servo3_raw", "servo4_raw")
@@ -97,12 +97,15 @@ def rerun(
     ):
         if m.topic == "/companion/decision":
             d = m.json()
-            if d["kind"] == "goal_request":  # planned beside the loop: asked for earlier
-                found = GOAL_BESIDE.search(d["text"])
+            if d["kind"] in ("goal_request", "gcs_request"):
+                found = GOAL_BESIDE.search(d["text"])  # planned beside the loop: asked earlier
                 asked = float(found.group(2)) if found else d["t_s"]
-                requests.setdefault(asked, []).append(GoTo(tuple(d["goal_ned_m"])))
-            elif d["kind"] == "gcs_request":
-                requests.setdefault(d["t_s"], []).append(from_record(d["request"]))
+                request = (
+                    GoTo(tuple(d["goal_ned_m"]))
+                    if d["kind"] == "goal_request"
+                    else from_record(d["request"])
+                )
+                requests.setdefault(asked, []).append(request)
             else:  # by the period that carried it (a request's answer: the next one)
                 recorded_events.setdefault(m.publish_ns // 1_000_000 / 1000.0, []).append(d["text"])
         elif m.topic == "/mavlink/companion_to_plant":
@@ -155,16 +158,16 @@ def _taken_beside(log: str | Path) -> tuple[dict[float, float], dict[float, floa
         text = d.get("text", "")
         if found := BESIDE.search(text):
             decisions[float(found.group(1))] = float(d["t_s"])
-        elif (found := GOAL_BESIDE.search(text)) and not text.startswith(SUPERSEDED):
+        elif (found := GOAL_BESIDE.search(text)) and SUPERSEDED not in text:
             goals[float(found.group(1))] = float(d["t_s"])
     return decisions, goals
 
 
 class ReplayedSearches(Executor):
-    """The decisions and goals of a real-time log as the flight took them: each is made at
-    once, and its answer released in the period the log says it came in (the event's "[on
-    the state at T, in force D later]", the goal's "[planned from the reference at T, asked
-    at A]"); one the flight never took is never released."""
+    """The decisions, goals and landings of a real-time log as the flight took them: each
+    is made at once, and its answer released in the period the log says it came in (the
+    event's "[on the state at T, in force D later]", the goal's or landing's "[planned from
+    the reference at T, asked at A]"); one the flight never took is never released."""
 
     def __init__(self, taken: dict[float, float], goals: dict[float, float]) -> None:
         self._taken = taken
@@ -173,7 +176,7 @@ class ReplayedSearches(Executor):
 
     def submit(self, fn: Callable[..., Any], /, *args: Any, **kwargs: Any) -> Future[Any]:
         future: Future[Any] = Future()
-        if fn is plan_from_reference:  # (p, from_s, reference, goal, limits), as the core asks
+        if fn in (plan_from_reference, plan_landing):  # (p, from_s, reference, ...): the core's
             at = self._goals.get(round(args[1], 3), math.inf)
         else:  # decide(p, cfg, situation, goal, post)
             situation = args[2]

@@ -23,7 +23,7 @@ from companion.errors import InfeasibleError
 from companion.events import Event, EventKind
 from companion.frames import ned_to_xyz
 from companion.log.replay import GOAL_BESIDE
-from companion.mission import plan_from_reference
+from companion.mission import plan_from_reference, plan_landing
 from companion.requests import GoTo, Land, Terminate
 from companion.searches import SearchesAfterSend, WorkerGoneError
 from companion.state import state_vector
@@ -155,15 +155,15 @@ def test_a_decision_made_on_a_reference_that_changed_meanwhile_is_dropped() -> N
     goal, must not undo it."""
     held = HeldSearches()
     core = CompanionCore(cs.load(PAPER_LAB), searches=held)
-    answers: list[Event] = []
+    answers: list[Any] = []
 
     def each(t: float) -> None:
         if held.waiting and t >= 9.0:  # near the old goal, flying on with ftc
-            answers.append(core.request(t, Land()))
-            held.finish()
+            answers.append(core.request(t, Land()))  # planned beside the loop too
+            held.finish()  # both in by the next period: the landing is taken first
 
     events = fly(core, 10.0, each)
-    assert answers and answers[0].kind is EventKind.COMMAND, answers
+    assert answers and answers[0].result().kind is EventKind.COMMAND, answers
     (dropped,) = decisions(events)
     assert dropped.kind is EventKind.CONTINUE and not core.replanned
     assert dropped.text.startswith("decision dropped: the reference changed while it was made")
@@ -475,7 +475,11 @@ def test_a_goal_is_planned_beside_the_loop_from_the_reference_ahead() -> None:
     [
         ({12.0: GOAL_NED}, 12.4, "planned too late (0.155 s after its start)"),
         ({6.0: GOAL_NED}, 6.6, "changed while it was planned"),  # t_r came in between
-        ({12.0: GOAL_NED, 12.05: (-1.2, 0.0, -0.5)}, 12.1, "superseded by a later goal"),
+        (
+            {12.0: GOAL_NED, 12.05: (-1.2, 0.0, -0.5)},
+            12.1,
+            "goal refused: superseded by a later request",
+        ),
     ],
 )
 def test_a_goal_planned_beside_the_loop_is_refused_if_it_no_longer_fits(
@@ -539,3 +543,44 @@ def test_a_bug_in_a_goal_planned_beside_the_loop_refuses_the_goal_only() -> None
     assert "its planning failed (ZeroDivisionError" in answer.text
     assert not core.motors_stopped  # flying on, to the mission's goal
     assert not np.array_equal(core.mission.goal_xyz, ned_to_xyz(*GOAL_NED))
+
+
+def test_a_landing_after_a_fault_is_planned_beside_the_loop_too() -> None:
+    held = HeldSearches()
+    seen: dict[str, Any] = {}
+    core = CompanionCore(cs.load(PAPER_LAB), searches=held)
+
+    def each(t: float) -> None:
+        if core._search is not None and not core._search.future.done():
+            held.finish()
+        if t == 14.0:
+            seen["answer"] = core.request(t, Land())
+            seen["limits"] = core.mission.limits()
+        if t == 14.01:
+            seen["again"] = core.request(t, Land())  # the first is superseded, this one flown
+        if t == 14.05:
+            held.finish()
+
+    events = fly(core, 14.3, each)
+    first, answer = seen["answer"].result(), seen["again"].result()
+    assert first.kind is EventKind.REQUEST_REFUSED and first in events
+    assert first.text.startswith("land refused: superseded by a later request")
+    assert answer.kind is EventKind.COMMAND and answer.t_s == 14.055 and answer in events
+    assert answer.text.startswith("landing at (-1.50, 0.00) NED")
+    assert answer.text.endswith("[planned from the reference at 14.260s, asked at 14.010s]")
+    alone = plan_landing(core.params, 14.26, core.mission.reference_at(14.26), seen["limits"])
+    flown = core.mission.trajectory(14.3)
+    assert flown is not None and flown.t0_s == 14.26
+    assert np.array_equal(flown.coeffs, alone.trajectory.coeffs)
+    assert core.mission.landing and flown.goal_xyz[2] == pytest.approx(0.0, abs=1e-12)
+    assert isinstance(core.request(14.3, Land()), Event)  # under way: answered at once
+
+
+def test_in_lockstep_a_landing_is_planned_in_its_period() -> None:
+    core = CompanionCore(cs.load(PAPER_LAB))
+    answers: dict[float, Any] = {}
+    fly(
+        core, 14.05, lambda t: answers.setdefault(t, core.request(t, Land())) if t == 14.0 else None
+    )
+    assert isinstance(answers[14.0], Event) and answers[14.0].kind is EventKind.COMMAND
+    assert core.mission.trajectory(14.05).t0_s == 14.0  # type: ignore[union-attr]

@@ -24,7 +24,7 @@ from pymavlink import mavwp
 from companion.geodesy import TangentPlane
 from companion.link.codec import new_codec, parse_datagram
 from companion.log.reader import messages
-from companion.log.replay import rerun
+from companion.log.replay import GOAL_BESIDE, rerun
 from companion.tunables import TUNABLES
 from tests.integration.conftest import Client, companion, mavutil
 
@@ -182,8 +182,11 @@ def test_what_qgroundcontrol_sends_on_connect_and_go_to_location(
     gcs.close()
     r = finish(proc, tmp_path)
     assert r["crashed"] is False and r["diagnosed_motor"] == 2
-    kinds = [m.json()["kind"] for m in messages(tmp_path / "run.mcap", ("/companion/decision",))]
+    said = [m.json() for m in messages(tmp_path / "run.mcap", ("/companion/decision",))]
+    kinds = [d["kind"] for d in said]
     assert kinds.count("goal_request") == 1 and "landed" in kinds and "gcs_request" in kinds
+    (land,) = [d for d in said if d["kind"] == "gcs_request" and "landing at" in d["text"]]
+    assert GOAL_BESIDE.search(land["text"]), land  # after the fault: planned beside the loop
     assert rerun(tmp_path / "run.mcap").differences == []  # the requests replay exactly
 
 
