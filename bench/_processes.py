@@ -19,6 +19,14 @@ from companion.flights.process import common_args, lone_cpus, loop_cpu
 PLACEMENTS = ("lone", "shared", "free")
 
 
+def checkouts(baseline: Path | None) -> dict[str, Path | None]:
+    """What a before-and-after bench flies, in turn: ``baseline`` (another checkout, put
+    first on PYTHONPATH) if given, then this one (None)."""
+    out: dict[str, Path | None] = {"baseline": baseline.resolve()} if baseline else {}
+    out["this"] = None
+    return out
+
+
 def _cpus(placement: str) -> tuple[int | None, int | None]:
     """The plant's CPU and the companion's for ``placement`` (None: unpinned)."""
     if placement == "lone" and (two := lone_cpus()) is not None:

@@ -25,6 +25,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from _processes import checkouts
 from _stall_probe import LATE_NS, Probes, Stall, overlap_ms
 from run_speed import scenario_for
 
@@ -118,10 +119,8 @@ def main() -> int:
     p.add_argument("--baseline", type=Path, default=None, metavar="CHECKOUT")
     p.add_argument("--probe", action="store_true", help="the machine's stalls beside the flight")
     args = p.parse_args()
-    setups = {"baseline": args.baseline.resolve()} if args.baseline else {}
-    setups["this"] = None  # type: ignore[assignment]
     with tempfile.TemporaryDirectory() as tmp:
-        for label, checkout in setups.items():
+        for label, checkout in checkouts(args.baseline).items():
             dt, lines, found = fly(args.duration_s, Path(tmp), checkout, args.probe)
             for line in lines:
                 print(f"    {line}")

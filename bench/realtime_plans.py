@@ -29,6 +29,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from _processes import checkouts
 from _stall_probe import Probes
 from pymavlink import mavutil
 from realtime_jitter import SERVO_OUTPUT_RAW, stalls
@@ -136,10 +137,8 @@ def main() -> int:
     p.add_argument("--route", action="store_true", help="a route's legs, not goals")
     p.add_argument("--probe", action="store_true", help="the machine's stalls beside the flight")
     args = p.parse_args()
-    setups = {"baseline": args.baseline.resolve()} if args.baseline else {}
-    setups["this"] = None  # type: ignore[assignment]
     with tempfile.TemporaryDirectory() as tmp:
-        for label, checkout in setups.items():
+        for label, checkout in checkouts(args.baseline).items():
             for line in fly(Path(tmp), checkout, args.route, args.probe):
                 print(f"  {label:<8}: {line}")
     return 0

@@ -24,7 +24,7 @@ from companion.events import Event, EventKind
 from companion.frames import ned_to_xyz
 from companion.log.replay import GOAL_BESIDE
 from companion.mission import plan_from_reference, plan_landing
-from companion.requests import GoTo, Land, Terminate
+from companion.requests import GoTo, Land, Request, Terminate
 from companion.searches import SearchesAfterSend, WorkerGoneError
 from companion.state import state_vector
 from sitl import scenario as ss
@@ -416,47 +416,40 @@ GOAL_NED = (-1.0, 0.5, -0.5)
 
 def fly_asking(
     held: HeldSearches,
-    asks: dict[float, tuple[float, float, float]],
+    asks: dict[float, Request],
     finish_at: float,
     until: float,
-) -> tuple[dict[float, Any], list[Event]]:
+    watch: Callable[[CompanionCore], None] = lambda core: None,
+) -> tuple[CompanionCore, dict[float, Any], list[Event]]:
     """paper-lab beside the loop: the decision at t_r answered the period after it was
-    asked, goals asked at the times of ``asks``, their plans held until ``finish_at``."""
+    asked, the requests of ``asks`` asked at their times (``watch`` sees the core right
+    after each), their plans held until ``finish_at``."""
     core = CompanionCore(cs.load(PAPER_LAB), searches=held)
     answers: dict[float, Any] = {}
 
     def each(t: float) -> None:
         if core._search is not None and not core._search.future.done():
-            held.finish()  # the decision (no goal is asked before it has been taken)
+            held.finish()  # the decision (no request is asked before it has been taken)
         if t in asks:
-            answers[t] = core.request(t, GoTo(asks[t]))
+            answers[t] = core.request(t, asks[t])
+            watch(core)
         if abs(t - finish_at) < 1e-9:
             held.finish()
 
     events = fly(core, until, each)
-    return answers, events
+    return core, answers, events
 
 
 def test_a_goal_is_planned_beside_the_loop_from_the_reference_ahead() -> None:
-    held = HeldSearches()
-    seen: dict[str, Any] = {}
-    core = CompanionCore(cs.load(PAPER_LAB), searches=held)
+    held, seen = HeldSearches(), {}
 
-    def each(t: float) -> None:
-        if core._search is not None and not core._search.future.done():
-            held.finish()
-        if t == 12.0:
-            seen["answer"] = core.request(t, GoTo(GOAL_NED))
-            seen["ahead"] = core.mission.reference_at(12.25)  # what it is planned from
-            seen["limits"] = core.mission.limits()
-            seen["waiting"] = len(held.waiting)
-        if t == 12.1:
-            seen["pending"] = not seen["answer"].done()
-            held.finish()
+    def watch(core: CompanionCore) -> None:
+        seen["ahead"] = core.mission.reference_at(12.25)  # what it is planned from
+        seen["limits"], seen["waiting"] = core.mission.limits(), len(held.waiting)
 
-    events = fly(core, 12.5, each)
-    assert seen["waiting"] == 1 and seen["pending"]  # the loop flew on while it was planned
-    answer = seen["answer"].result()
+    core, answers, events = fly_asking(held, {12.0: GoTo(GOAL_NED)}, 12.1, 12.5, watch)
+    assert seen["waiting"] == 1  # handed beside the loop, which flew on until 12.1
+    answer = answers[12.0].result()
     assert answer.kind is EventKind.GOAL_ACCEPTED and answer.t_s == 12.105
     assert answer.text.endswith("[planned from the reference at 12.250s, asked at 12.000s]")
     assert answer in events  # out of the step that took it
@@ -485,7 +478,8 @@ def test_a_goal_is_planned_beside_the_loop_from_the_reference_ahead() -> None:
 def test_a_goal_planned_beside_the_loop_is_refused_if_it_no_longer_fits(
     asks: dict[float, tuple[float, float, float]], finish_at: float, why: str
 ) -> None:
-    answers, events = fly_asking(HeldSearches(), asks, finish_at, finish_at + 0.1)
+    goals = {t: GoTo(goal) for t, goal in asks.items()}
+    _, answers, events = fly_asking(HeldSearches(), goals, finish_at, finish_at + 0.1)
     first = answers[min(asks)].result()
     assert first.kind is EventKind.GOAL_REFUSED and why in first.text, first.text
     assert GOAL_BESIDE.search(first.text)  # the replay asks for it when it was asked
@@ -510,17 +504,11 @@ def test_in_lockstep_a_goal_is_planned_in_its_period() -> None:
 
 def test_a_goal_planned_beside_the_loop_under_bounds_since_changed_is_refused() -> None:
     """A diagnosis (Γ̂, so the bounds of (30)) without a new reference in between."""
-    held = HeldSearches()
-    core = CompanionCore(cs.load(PAPER_LAB), searches=held)
-    answers: dict[float, Any] = {}
 
-    def each(t: float) -> None:
-        if t == 3.0:
-            answers[t] = core.request(t, GoTo(GOAL_NED))
-            core.mission.gamma = (1.0, 0.7, 1.0, 1.0)
-            held.finish()
+    def diagnosed(core: CompanionCore) -> None:
+        core.mission.gamma = (1.0, 0.7, 1.0, 1.0)
 
-    events = fly(core, 3.1, each)
+    _, answers, events = fly_asking(HeldSearches(), {3.0: GoTo(GOAL_NED)}, 3.0, 3.1, diagnosed)
     answer = answers[3.0].result()
     assert answer.kind is EventKind.GOAL_REFUSED and answer in events
     assert "the bounds changed while it was planned" in answer.text
@@ -528,16 +516,11 @@ def test_a_goal_planned_beside_the_loop_under_bounds_since_changed_is_refused() 
 
 def test_a_bug_in_a_goal_planned_beside_the_loop_refuses_the_goal_only() -> None:
     held = HeldSearches()
-    core = CompanionCore(cs.load(PAPER_LAB), searches=held)
-    answers: dict[float, Any] = {}
 
-    def each(t: float) -> None:
-        if t == 3.0:
-            answers[t] = core.request(t, GoTo(GOAL_NED))
-            held.waiting = [(f, lambda *a: 1 / 0, args) for f, _, args in held.waiting]
-            held.finish()
+    def broken(core: CompanionCore) -> None:
+        held.waiting = [(f, lambda *a: 1 / 0, args) for f, _, args in held.waiting]
 
-    events = fly(core, 3.5, each)
+    core, answers, events = fly_asking(held, {3.0: GoTo(GOAL_NED)}, 3.0, 3.5, broken)
     answer = answers[3.0].result()
     assert answer.kind is EventKind.GOAL_REFUSED and answer in events
     assert "its planning failed (ZeroDivisionError" in answer.text
@@ -546,23 +529,11 @@ def test_a_bug_in_a_goal_planned_beside_the_loop_refuses_the_goal_only() -> None
 
 
 def test_a_landing_after_a_fault_is_planned_beside_the_loop_too() -> None:
-    held = HeldSearches()
-    seen: dict[str, Any] = {}
-    core = CompanionCore(cs.load(PAPER_LAB), searches=held)
-
-    def each(t: float) -> None:
-        if core._search is not None and not core._search.future.done():
-            held.finish()
-        if t == 14.0:
-            seen["answer"] = core.request(t, Land())
-            seen["limits"] = core.mission.limits()
-        if t == 14.01:
-            seen["again"] = core.request(t, Land())  # the first is superseded, this one flown
-        if t == 14.05:
-            held.finish()
-
-    events = fly(core, 14.3, each)
-    first, answer = seen["answer"].result(), seen["again"].result()
+    held, seen = HeldSearches(), {}
+    asks: dict[float, Request] = {14.0: Land(), 14.01: Land()}  # the first superseded
+    watch = lambda core: seen.setdefault("limits", core.mission.limits())  # noqa: E731
+    core, answers, events = fly_asking(held, asks, 14.05, 14.3, watch)
+    first, answer = answers[14.0].result(), answers[14.01].result()
     assert first.kind is EventKind.REQUEST_REFUSED and first in events
     assert first.text.startswith("land refused: superseded by a later request")
     assert answer.kind is EventKind.COMMAND and answer.t_s == 14.055 and answer in events
