@@ -1,18 +1,20 @@
 """Real time with plans made after a fault: the intervals between the commands the
 companion sends around each plan (read back from the log).
 
-    OPENBLAS_NUM_THREADS=1 python bench/realtime_plans.py [--route] [--probe] [--baseline CHECKOUT]
+    OPENBLAS_NUM_THREADS=1 python bench/realtime_plans.py [--route | --move] [--probe]
+        [--baseline CHECKOUT]
 
 paper-lab in ftc+replan, 20 s: after its fault (t_r ~6.4 s) the plans count the tilt's
 thrust and search on exact extrema, so a plan costs 6-50 ms. Three goals from a ground
 station (``SET_POSITION_TARGET_LOCAL_NED``, as MAVProxy's ``position`` sends) at 9, 10 and
 13 s of the flight (the second while the first is flown), then a landing (``NAV_LAND``)
-at 16.5 s; or, with ``--route``, no requests but a route of three waypoints after the
-mission's goal (a leg planned as the last one is reached). For each goal, landing or leg,
-the longest interval between commands from when it was asked (a leg: the period that took
-its plan) to 0.5 s later; each gap over 10 ms, and with ``--probe`` (as
-``bench/realtime_jitter.py``'s) which were the machine's. ``--baseline`` flies another
-checkout first, then this one.
+at 16.5 s. With ``--route``, no requests but a route of three waypoints after the
+mission's goal (a leg planned as the last one is reached); with ``--move``, saturating
+(its fault at 4 s, its move at 5 s, so planned under (30)) and no requests. For each
+plan (goal, landing, the mission's move, a leg), the longest interval between commands
+from when it was asked (a move: the period that took its plan) to 0.5 s later; each gap
+over 10 ms, and with ``--probe`` (as ``bench/realtime_jitter.py``'s) which were the
+machine's. ``--baseline`` flies another checkout first, then this one.
 """
 
 from __future__ import annotations
@@ -44,12 +46,16 @@ WINDOW_S = 0.5
 IGNORE_POS = 0b110111111000  # SET_POSITION_TARGET_LOCAL_NED: position only
 
 
-def fly(folder: Path, checkout: Path | None, route: bool = False, probe: bool = False) -> list[str]:
+def fly(
+    folder: Path, checkout: Path | None, case: str = "requests", probe: bool = False
+) -> list[str]:
     sc = folder / "plans.toml"
     text = re.sub(
-        r"duration_s = [0-9.]+", "duration_s = 20.0", scenario_mod.find("paper-lab").read_text()
+        r"duration_s = [0-9.]+",
+        "duration_s = 20.0",
+        scenario_mod.find("saturating" if case == "move" else "paper-lab").read_text(),
     )
-    if route:
+    if case == "route":
         text = text.replace("[mission]\n", "[mission]\n" + ROUTE)
     sc.write_text(text)
     env = dict(os.environ, PYTHONUNBUFFERED="1", OPENBLAS_NUM_THREADS="1")
@@ -58,13 +64,13 @@ def fly(folder: Path, checkout: Path | None, route: bool = False, probe: bool = 
     log = folder / f"{'base' if checkout else 'this'}.mcap"
     probes = Probes(folder) if probe else None
     with probes or contextlib.nullcontext():
-        _requests(folder, sc, log, env, checkout, route)
+        _requests(folder, sc, log, env, checkout, case == "requests")
     machine = {cpu: s for cpu, (_, s) in probes.stalls().items()} if probes else None
     return _intervals(log, machine)
 
 
 def _requests(
-    folder: Path, sc: Path, log: Path, env: dict[str, str], checkout: Path | None, route: bool
+    folder: Path, sc: Path, log: Path, env: dict[str, str], checkout: Path | None, asks: bool
 ) -> None:
     """Plant and companion in real time, and the ground station's requests."""
     plant = subprocess.Popen(
@@ -86,14 +92,14 @@ def _requests(
     mav = mavutil.mavlink
     gcs.mav.heartbeat_send(mav.MAV_TYPE_GCS, mav.MAV_AUTOPILOT_INVALID, 0, 0, 0)
     t0 = time.monotonic()
-    for at_s, (n, e, d) in () if route else GOALS:
+    for at_s, (n, e, d) in GOALS if asks else ():
         while time.monotonic() - t0 < at_s:
             gcs.recv_match(blocking=True, timeout=0.05)  # keep the port's traffic read
         frame, mask = mav.MAV_FRAME_LOCAL_NED, IGNORE_POS
         gcs.mav.set_position_target_local_ned_send(0, 1, 1, frame, mask, n, e, d, *[0] * 8)
-    while not route and time.monotonic() - t0 < LAND_AT_S:
+    while asks and time.monotonic() - t0 < LAND_AT_S:
         gcs.recv_match(blocking=True, timeout=0.05)
-    if not route:
+    if asks:
         gcs.mav.command_long_send(1, 1, mav.MAV_CMD_NAV_LAND, 0, *[0] * 7)
     comp.communicate(timeout=120)
     plant.terminate()
@@ -115,7 +121,7 @@ def _intervals(log: Path, machine: dict[int, Any] | None) -> list[str]:
     lines = []
     for m in messages(log, ("/companion/decision",)):
         d = m.json()
-        planned = d["kind"] == "goal_request" or d["text"].startswith("plan (mission item")
+        planned = d["kind"] == "goal_request" or d["text"].startswith("plan (mission")
         landing = d["kind"] == "gcs_request" and d["text"].startswith("landing at")
         if not (planned or landing):
             continue
@@ -134,12 +140,15 @@ def _intervals(log: Path, machine: dict[int, Any] | None) -> list[str]:
 def main() -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--baseline", type=Path, default=None, metavar="CHECKOUT")
-    p.add_argument("--route", action="store_true", help="a route's legs, not goals")
+    case = p.add_mutually_exclusive_group()
+    case.add_argument("--route", action="store_true", help="a route's legs, no requests")
+    case.add_argument("--move", action="store_true", help="saturating's move after its fault")
     p.add_argument("--probe", action="store_true", help="the machine's stalls beside the flight")
     args = p.parse_args()
+    case_of = "route" if args.route else "move" if args.move else "requests"
     with tempfile.TemporaryDirectory() as tmp:
         for label, checkout in checkouts(args.baseline).items():
-            for line in fly(Path(tmp), checkout, args.route, args.probe):
+            for line in fly(Path(tmp), checkout, case_of, args.probe):
                 print(f"  {label:<8}: {line}")
     return 0
 

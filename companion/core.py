@@ -326,15 +326,16 @@ class CompanionCore:
     def prepare(self) -> None:
         """Work for the next period that needs no new state, done once the command is out
         (while the plant steps): the estimator's next gain, and the mission's move if it
-        starts then (:meth:`Mission.plan_ahead`); in real time the route's next leg is
-        handed to ``searches`` (:meth:`Mission.plan_leg_beside`). Optional: :meth:`step`
-        gives the same output without it."""
+        starts then (:meth:`Mission.plan_ahead`); in real time the next move (the mission's,
+        a route's leg) is handed to ``searches`` instead, well before it starts
+        (:meth:`Mission.plan_next_beside`). Optional: :meth:`step` gives the same output
+        without it."""
         self.settle()
         self.estimator.prepare()
-        if self._last_t_s is not None:  # by the next period, with half of one for rounding
+        if self.searches is not None:  # real time: the next move, beside the loop
+            self.mission.plan_next_beside(self.searches.submit)
+        elif self._last_t_s is not None:  # by the next period, with half of one for rounding
             self.mission.plan_ahead(self._last_t_s + 1.5 * self.params.control_period_s)
-        if self.searches is not None:  # real time: the route's next leg, beside the loop
-            self.mission.plan_leg_beside(self.searches.submit)
 
     @property
     def _yaw_last(self) -> bool:

@@ -6,8 +6,8 @@ A new goal is planned from the current reference, at rest (rest to rest) or movi
 (the moving-state planner). A route (the scenario's ``waypoints_ned_m`` after the goal,
 or a mission from a ground station) is flown as successive minimum-time moves, each
 planned when the last one is reached, under the bounds in force then: after a fault,
-under (30). In real time the next leg is planned beside the loop while the one before is
-flown (:meth:`Mission.plan_leg_beside`).
+under (30). In real time each of these moves is planned beside the loop before it starts
+(:meth:`Mission.plan_next_beside`).
 """
 
 from __future__ import annotations
@@ -87,8 +87,8 @@ class Mission:
         self.landing = False
         self.route_complete = False  # the stored route has been flown to its end
         self._ahead: tuple[PlanInputs, Plan] | None = None  # plan_ahead's
-        self._leg_ahead: tuple[PlanInputs, Future[Plan]] | None = None  # plan_leg_beside's
-        self._leg_asked: tuple[object, ...] | None = None  # what it was last asked on
+        self._beside: tuple[PlanInputs, Future[Plan]] | None = None  # plan_next_beside's
+        self._beside_asked: tuple[object, ...] | None = None  # what it was last asked on
 
     def limits(self, gamma: Gamma | None = None) -> Limits:
         """The plan bounds under ``gamma`` (default: the Γ̂ in force); a plan under a
@@ -139,7 +139,11 @@ class Mission:
             # move starts once that reference has come to rest)
             self.pending = False
             try:
-                plan = self._planned_ahead(t_s) or self._plan_from_reference(t_s, self.goal_xyz)
+                plan = (
+                    self._planned_ahead(t_s)
+                    or self._planned_beside(t_s, self.goal_xyz)
+                    or self._plan_from_reference(t_s, self.goal_xyz)
+                )
             except InfeasibleError as exc:  # e.g. a diagnosed loss the bounds cannot carry
                 events.append(Event(t_s, EventKind.GOAL_REFUSED, f"move refused, holding: {exc}"))
             else:
@@ -177,36 +181,41 @@ class Mission:
         goal = self.goal_xyz if goal is None else goal
         return self.reference_at(t_s).tobytes(), goal.tobytes(), self.limits()
 
-    def plan_leg_beside(self, submit: Callable[..., Future[Plan]]) -> None:
-        """Real time: have the route's next leg planned by ``submit`` (the decision's
-        worker, beside the loop) as soon as the one before it is flown, from the reference
-        at rest at that one's end, so that the period that reaches it takes the plan instead
-        of making it (after a fault a leg's plan counts the tilt's thrust and searches on
-        exact extrema: 6.6 ms in-process, more than a period in real time). Asked again
-        whenever what it would be planned from changes (a decision, a diagnosis, a new
-        route); the leg takes it only if made from the reference, goal and bounds it
-        starts from (:meth:`_leg_planned`), so it is the same plan either way, bit for bit.
-        Cheap when nothing changed: the companion calls this once a period's command is out."""
-        asked = (self.revision, self.gamma, self.yaw_shift_max, self.pwm_reserve,
-                 self.pending, self.landing, tuple(self.queue[:1]))  # fmt: skip
-        if asked == self._leg_asked:
+    def plan_next_beside(self, submit: Callable[..., Future[Plan]]) -> None:
+        """Real time: have the next move (the mission's, while it is pending, or the route's
+        next leg) planned by ``submit`` (the decision's worker, beside the loop) as soon as
+        what it starts from is known: the reference at rest at the end of the one flown
+        (at ``start_at_s`` for the mission's), so that the period it starts in takes the
+        plan instead of making it (after a fault such a plan counts the tilt's thrust and
+        searches on exact extrema: 6.6 ms in-process, 20-140 ms in the real-time loop).
+        Asked again whenever what it would be planned from changes (a decision, a
+        diagnosis, a new goal or route); the move takes it only if made from the reference,
+        goal and bounds it starts from (:meth:`_planned_beside`), so it is the same plan
+        either way, bit for bit. Cheap when nothing changed: the companion calls this once
+        a period's command is out (in place of :meth:`plan_ahead`)."""
+        asked = (self.revision, self.gamma, self.yaw_shift_max, self.pwm_reserve, self.pending,
+                 self.landing, self.goal_xyz.tobytes(), tuple(self.queue[:1]))  # fmt: skip
+        if asked == self._beside_asked:
             return
-        self._leg_asked, self._leg_ahead = asked, None
-        if self.pending or self.landing or not self.queue:
+        self._beside_asked, self._beside = asked, None
+        if self.pending:
+            goal, from_s = self.goal_xyz, max(self.rest_at_s(), self.spec.start_at_s)
+        elif self.queue and not self.landing:
+            goal, from_s = np.array(ned_to_xyz(*self.queue[0].goal_ned_m)), self.rest_at_s()
+        else:
             return
-        rest_s = self.rest_at_s()
-        now = self.reference_at(rest_s + 1.0)  # at rest: its end, whenever it is reached
+        now = self.reference_at(from_s + 1.0)  # at rest: its end, whenever the move starts
         if np.max(np.abs(now[1:])) >= AT_REST:
             return
-        goal, limits = np.array(ned_to_xyz(*self.queue[0].goal_ned_m)), self.limits()
-        plan = submit(plan_rest_to_rest, self.params, now[0], goal, limits, rest_s)
-        self._leg_ahead = ((now.tobytes(), goal.tobytes(), limits), plan)
+        limits = self.limits()
+        plan = submit(plan_rest_to_rest, self.params, now[0], goal, limits, from_s)
+        self._beside = ((now.tobytes(), goal.tobytes(), limits), plan)
 
-    def _leg_planned(self, t_s: float, goal: np.ndarray) -> Plan | None:
-        """The leg to ``goal`` planned beside the loop, if in and made from the reference,
+    def _planned_beside(self, t_s: float, goal: np.ndarray) -> Plan | None:
+        """The move to ``goal`` planned beside the loop, if in and made from the reference,
         goal and bounds of ``t_s`` (raises the planner's InfeasibleError as planning here
         would; a plan that failed otherwise is made here again)."""
-        ahead, self._leg_ahead = self._leg_ahead, None
+        ahead, self._beside = self._beside, None
         if ahead is None or not ahead[1].done() or ahead[0] != self._plan_inputs(t_s, goal):
             return None
         error = ahead[1].exception()
@@ -311,7 +320,7 @@ class Mission:
         goal = np.array(ned_to_xyz(*w.goal_ned_m))
         self.current_seq = w.seq
         try:
-            plan = self._leg_planned(t_s, goal) or self._plan_from_reference(t_s, goal)
+            plan = self._planned_beside(t_s, goal) or self._plan_from_reference(t_s, goal)
         except InfeasibleError as exc:
             self.queue = []
             return Event(t_s, EventKind.REQUEST_REFUSED, f"mission item {w.seq} refused: {exc}")

@@ -173,7 +173,7 @@ def test_in_real_time_the_decision_is_made_beside_the_loop(
 ) -> None:
     """The two processes on the wall clock: the companion flies on while its decision runs
     in a worker process, and takes the re-plan, made on the state at t_r, when it is ready;
-    the route after the goal has its legs planned there too (Mission.plan_leg_beside)."""
+    the route after the goal has its legs planned there too (Mission.plan_next_beside)."""
     log, routed = tmp_path / "rt.mcap", tmp_path / "paper-lab-route.toml"
     route = "waypoints_ned_m = [[-1.5, 0.8, -0.7], [-0.5, 0.8, -0.5]]\n"
     routed.write_text(PAPER_LAB.read_text().replace("[mission]\n", "[mission]\n" + route))
