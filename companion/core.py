@@ -38,7 +38,16 @@ from companion.planning.quadrotor import Limits, feedforward_wrench, mixer, refe
 from companion.pwm import sent
 from companion.recovery import Recovery
 from companion.replan_config import AllocationKind
-from companion.requests import GoTo, Land, Request, SetParam, StartRoute, Terminate, UploadRoute
+from companion.requests import (
+    GoTo,
+    Land,
+    Request,
+    SetParam,
+    StartRoute,
+    Terminate,
+    UploadRoute,
+    Waypoint,
+)
 from companion.safety import CrashDetector
 from companion.scenario import CompanionScenario, Mode
 from companion.state import IDPH, IDPS, IDTH, IPH, IPS, ITH, IZ, POSITION, VELOCITY
@@ -99,6 +108,7 @@ UNTRUSTED_AFTER_GROUND_S = 1.0
 FORECAST_DT_S = 0.01  # grid of the feedback forecast at t_r
 FORECAST_SETTLE_S = 2.0  # the forecast runs on this long after the reference comes to rest
 FORECAST_MAX_S = 20.0
+Planned = GoTo | Land | StartRoute  # the requests that are planned beside the loop in real time
 SUPERSEDED = "superseded by a later request"  # a goal or landing still being planned
 GOAL_LEAD_S = 0.25  # real time: a goal is planned beside the loop from the reference this far on
 GOAL_LATE_S = 0.1  # and flown if its plan comes no later than this after that: else refused
@@ -133,12 +143,14 @@ class _Search:
 
 @dataclass(frozen=True)
 class _Goal:
-    """A ground station's goal or landing planned beside the loop (real time), from the
-    reference at ``from_s`` under ``limits``; ``answer`` is what the request returned."""
+    """A ground station's goal, landing or mission start planned beside the loop (real
+    time), from the reference at ``from_s`` under ``limits``; ``answer`` is what the
+    request returned."""
 
     asked_s: float
     from_s: float
-    request: GoTo | Land
+    request: Planned
+    to_ned_m: tuple[float, float, float] | None  # where it goes (None: a landing)
     revision: int
     limits: Limits
     plan: Future[Plan]
@@ -154,11 +166,22 @@ class _Goal:
         return event
 
 
-def _refusal(t_s: float, req: GoTo | Land, why: str) -> Event:
-    """A goal or landing planned beside the loop, refused: as :meth:`Mission.new_goal` and
-    :meth:`Mission.land` refuse theirs."""
+def _goal_of(
+    req: GoTo | StartRoute, route: tuple[Waypoint, ...]
+) -> tuple[float, float, float] | None:
+    """Where a goal or a mission start goes (None: the mission has no such item)."""
+    if isinstance(req, GoTo):
+        return req.goal_ned_m
+    return route[req.first].goal_ned_m if 0 <= req.first < len(route) else None
+
+
+def _refusal(t_s: float, req: Planned, why: str) -> Event:
+    """A request planned beside the loop, refused: as :meth:`Mission.new_goal`,
+    :meth:`Mission.land` and :meth:`Mission.start_route` refuse theirs."""
     if isinstance(req, Land):
         return Event(t_s, EventKind.REQUEST_REFUSED, f"land refused: {why}")
+    if isinstance(req, StartRoute):
+        return Event(t_s, EventKind.REQUEST_REFUSED, f"mission start refused: {why}")
     return Event(t_s, EventKind.GOAL_REFUSED, f"goal refused: {why}")
 
 
@@ -657,38 +680,41 @@ class CompanionCore:
 
     def request(self, t_s: float, req: Request) -> Event | Future[Event]:
         """A ground station's request (companion/requests.py), carried out or refused; the
-        event also comes out of the next step. With ``searches`` (real time) a goal or a
-        landing is planned beside the loop instead, from the reference :data:`GOAL_LEAD_S`
-        on (a plan under the post-fault bounds takes 6-50 ms, periods of the loop): the
-        answer is then a future, which the step that takes the plan completes
-        (:meth:`_take_goal`)."""
+        event also comes out of the next step. With ``searches`` (real time) a goal, a
+        landing or a mission start is planned beside the loop instead, from the reference
+        :data:`GOAL_LEAD_S` on (a plan under the post-fault bounds takes 6-50 ms, periods of
+        the loop): the answer is then a future, which the step that takes the plan
+        completes (:meth:`_take_goal`)."""
         self.settle()
-        if self.searches is not None and isinstance(req, GoTo | Land) and self._flyable(req):
+        if self.searches is not None and isinstance(req, Planned) and self._flyable(req):
             return self._goal_beside(t_s, req)
         event = self._carry_out(t_s, req)
         self.report(event)
         return event
 
-    def _flyable(self, req: GoTo | Land) -> bool:
+    def _flyable(self, req: Planned) -> bool:
         """Whether :meth:`_carry_out` would plan ``req`` rather than answer it at once."""
         if self.motors_stopped or self._recovery is not None:
             return False
         if isinstance(req, Land):
             return not self.mission.landing
+        if isinstance(req, StartRoute):
+            return 0 <= req.first < len(self.mission.route)
         return self.mission.goal_problem(req.goal_ned_m) is None
 
-    def _goal_beside(self, t_s: float, req: GoTo | Land) -> Future[Event]:
+    def _goal_beside(self, t_s: float, req: Planned) -> Future[Event]:
         assert self.searches is not None
         if self._goal is not None:  # the latest request is the one wanted
             self.report(self._goal.answered(_refusal(t_s, self._goal.request, SUPERSEDED)))
         m, from_s = self.mission, t_s + GOAL_LEAD_S
         now, limits = m.reference_at(from_s), m.limits()
-        if isinstance(req, Land):
+        ned = None if isinstance(req, Land) else _goal_of(req, m.route)
+        if ned is None:
             plan = self.searches.submit(plan_landing, self.params, from_s, now, limits)
         else:
-            goal = np.array(ned_to_xyz(*req.goal_ned_m))
+            goal = np.array(ned_to_xyz(*ned))
             plan = self.searches.submit(plan_from_reference, self.params, from_s, now, goal, limits)
-        self._goal = _Goal(t_s, from_s, req, m.revision, limits, plan, Future())
+        self._goal = _Goal(t_s, from_s, req, ned, m.revision, limits, plan, Future())
         return self._goal.answer
 
     def _take_goal(self, t_s: float, g: _Goal) -> Event:
@@ -701,6 +727,8 @@ class CompanionCore:
             return g.answered(_refusal(t_s, g.request, why))
         if isinstance(g.request, Land):
             return g.answered(self.mission.land(t_s, g.plan.result, g.from_s))
+        if isinstance(g.request, StartRoute):
+            return g.answered(self.mission.start_route(t_s, g.request.first, g.plan.result))
         return g.answered(self.mission.new_goal(t_s, g.request.goal_ned_m, g.plan.result))
 
     def _goal_stale(self, t_s: float, g: _Goal) -> str:
@@ -714,6 +742,11 @@ class CompanionCore:
             return "levelling the vehicle first; ask again once it is level"
         if self.mission.revision != g.revision:
             return "the reference changed while it was planned; ask again"
+        if (
+            isinstance(g.request, StartRoute)
+            and _goal_of(g.request, self.mission.route) != g.to_ned_m
+        ):
+            return "the mission changed while it was planned; ask again"
         if self.mission.limits() != g.limits:
             return "the bounds changed while it was planned (a diagnosis); ask again"
         if t_s > g.from_s + GOAL_LATE_S:

@@ -215,9 +215,10 @@ class Mission:
         """The move to ``goal`` planned beside the loop, if in and made from the reference,
         goal and bounds of ``t_s`` (raises the planner's InfeasibleError as planning here
         would; a plan that failed otherwise is made here again)."""
-        ahead, self._beside = self._beside, None
+        ahead = self._beside
         if ahead is None or not ahead[1].done() or ahead[0] != self._plan_inputs(t_s, goal):
             return None
+        self._beside = None
         error = ahead[1].exception()
         if error is not None and not isinstance(error, InfeasibleError):
             return None
@@ -284,14 +285,17 @@ class Mission:
             return [*events, Event(t_s, EventKind.MISSION, "mission complete")]
         return [*events, self._fly(t_s, self.queue.pop(0))]
 
-    def start_route(self, t_s: float, first: int) -> Event:
-        """Fly the stored route from item ``first`` now, from the reference in force."""
+    def start_route(
+        self, t_s: float, first: int, planned: Callable[[], Plan] | None = None
+    ) -> Event:
+        """Fly the stored route from item ``first`` now, from the reference in force;
+        ``planned`` gives its first leg planned beside the loop (as :meth:`new_goal`)."""
         if not 0 <= first < len(self.route):
             return Event(
                 t_s, EventKind.REQUEST_REFUSED,
                 f"mission start refused: no item {first} (the mission has {len(self.route)})",
             )  # fmt: skip
-        event = self._fly(t_s, self.route[first])
+        event = self._fly(t_s, self.route[first], planned)
         if event.kind is EventKind.PLAN:  # flying it: the route replaces the scenario's move
             self.queue = list(self.route[first + 1 :])
             self.pending = False
@@ -316,11 +320,14 @@ class Mission:
         self.route_complete = False
         return Event(t_s, EventKind.MISSION, f"mission stored: {len(waypoints)} items")
 
-    def _fly(self, t_s: float, w: Waypoint) -> Event:
+    def _fly(self, t_s: float, w: Waypoint, planned: Callable[[], Plan] | None = None) -> Event:
         goal = np.array(ned_to_xyz(*w.goal_ned_m))
         self.current_seq = w.seq
         try:
-            plan = self._planned_beside(t_s, goal) or self._plan_from_reference(t_s, goal)
+            if planned is not None:
+                plan = planned()
+            else:
+                plan = self._planned_beside(t_s, goal) or self._plan_from_reference(t_s, goal)
         except InfeasibleError as exc:
             self.queue = []
             return Event(t_s, EventKind.REQUEST_REFUSED, f"mission item {w.seq} refused: {exc}")

@@ -24,7 +24,7 @@ from companion.events import Event, EventKind
 from companion.frames import ned_to_xyz
 from companion.log.replay import GOAL_BESIDE
 from companion.mission import plan_from_reference, plan_landing
-from companion.requests import GoTo, Land, Request, Terminate
+from companion.requests import GoTo, Land, Request, StartRoute, Terminate, UploadRoute, Waypoint
 from companion.searches import SearchesAfterSend, WorkerGoneError
 from companion.state import state_vector
 from sitl import scenario as ss
@@ -555,3 +555,37 @@ def test_in_lockstep_a_landing_is_planned_in_its_period() -> None:
     )
     assert isinstance(answers[14.0], Event) and answers[14.0].kind is EventKind.COMMAND
     assert core.mission.trajectory(14.05).t0_s == 14.0  # type: ignore[union-attr]
+
+
+def square(goal_ned_m: tuple[float, float, float]) -> UploadRoute:
+    return UploadRoute((Waypoint(0, goal_ned_m), Waypoint(1, (-1.0, -0.5, -0.6))))
+
+
+def test_a_mission_start_after_a_fault_is_planned_beside_the_loop_too() -> None:
+    held, seen = HeldSearches(), {}
+    asks: dict[float, Request] = {14.0: square(GOAL_NED), 14.01: StartRoute(0)}
+    watch = lambda core: seen.setdefault("limits", core.mission.limits())  # noqa: E731
+    core, answers, events = fly_asking(held, asks, 14.05, 14.3, watch)
+    assert isinstance(answers[14.0], Event)  # the upload: at once
+    answer = answers[14.01].result()
+    assert answer.kind is EventKind.PLAN and answer.t_s == 14.055 and answer in events
+    assert answer.text.startswith("plan (mission item 0): t_f")
+    assert answer.text.endswith("[planned from the reference at 14.260s, asked at 14.010s]")
+    goal = np.array(ned_to_xyz(*GOAL_NED))
+    now = core.mission.reference_at(14.26)  # at rest, where the new leg starts
+    alone = plan_from_reference(core.params, 14.26, now, goal, seen["limits"])
+    flown = core.mission.trajectory(14.3)
+    assert flown is not None and flown.t0_s == 14.26
+    assert np.array_equal(flown.coeffs, alone.trajectory.coeffs)
+    assert answer.certificate == alone.certificate
+    assert core.mission.leg == Waypoint(0, GOAL_NED) and len(core.mission.queue) == 1
+
+
+def test_a_mission_start_planned_for_a_mission_since_replaced_is_refused() -> None:
+    asks: dict[float, Request] = {
+        14.0: square(GOAL_NED), 14.01: StartRoute(0), 14.02: square((-1.2, 0.0, -0.5)),
+    }  # fmt: skip
+    _, answers, events = fly_asking(HeldSearches(), asks, 14.05, 14.1)
+    answer = answers[14.01].result()
+    assert answer.kind is EventKind.REQUEST_REFUSED and answer in events
+    assert answer.text.startswith("mission start refused: the mission changed while it was")

@@ -263,6 +263,8 @@ def test_mavproxy_flies_position_param_and_a_mission(sitl_factory: Any, tmp_path
     decisions = [m.json() for m in messages(log, ("/companion/decision",))]
     requests = [d["request"]["type"] for d in decisions if d["kind"] == "gcs_request"]
     assert requests == ["param_set", "upload_route", "start_route", "terminate"], requests
+    (started,) = [d for d in decisions if d["kind"] == "gcs_request" and "item 0" in d["text"]]
+    assert GOAL_BESIDE.search(started["text"]), started  # planned beside the loop
     assert [d["seq"] for d in decisions if d["kind"] == "waypoint_reached"] == [0, 1, 2, 3]
     to_gcs = [
         f
