@@ -111,7 +111,6 @@ FORECAST_MAX_S = 20.0
 Planned = GoTo | Land | StartRoute  # the requests that are planned beside the loop in real time
 SUPERSEDED = "superseded by a later request"  # a goal or landing still being planned
 GOAL_LEAD_S = 0.25  # real time: a goal is planned beside the loop from the reference this far on
-GOAL_LATE_S = 0.1  # and flown if its plan comes no later than this after that: else refused
 MAX_INTEGRATION_STEP_S = 0.05  # a gap in the telemetry never winds the integrators up further
 LANDED_M = 0.05  # a landing's reference at rest and the vehicle this low: motors stop
 
@@ -696,8 +695,8 @@ class CompanionCore:
         """Whether :meth:`_carry_out` would plan ``req`` rather than answer it at once."""
         if self.motors_stopped or self._recovery is not None:
             return False
-        if isinstance(req, Land):
-            return not self.mission.landing
+        if isinstance(req, Land):  # a goal still being planned would end the landing
+            return not self.mission.landing or self._goal is not None
         if isinstance(req, StartRoute):
             return 0 <= req.first < len(self.mission.route)
         return self.mission.goal_problem(req.goal_ned_m) is None
@@ -718,9 +717,9 @@ class CompanionCore:
         return self._goal.answer
 
     def _take_goal(self, t_s: float, g: _Goal) -> Event:
-        """A goal or landing planned beside the loop: flown (from ``g.from_s`` on, or from
-        now if its plan came later), or refused if what it was planned from has changed
-        meanwhile."""
+        """A request planned beside the loop: flown from ``g.from_s`` on (the reference until
+        then kept as it was planned from), or refused if what it was planned from has
+        changed meanwhile or its plan came after its start."""
         self._goal = None
         why = self._goal_stale(t_s, g)
         if why:
@@ -749,7 +748,7 @@ class CompanionCore:
             return "the mission changed while it was planned; ask again"
         if self.mission.limits() != g.limits:
             return "the bounds changed while it was planned (a diagnosis); ask again"
-        if t_s > g.from_s + GOAL_LATE_S:
+        if t_s > g.from_s:  # the old reference has been flown past where the plan starts
             return f"planned too late ({t_s - g.from_s:.3f} s after its start); ask again"
         return ""
 

@@ -193,10 +193,13 @@ class Mission:
         goal and bounds it starts from (:meth:`_planned_beside`), so it is the same plan
         either way, bit for bit. Cheap when nothing changed: the companion calls this once
         a period's command is out (in place of :meth:`plan_ahead`)."""
-        asked = (self.revision, self.gamma, self.yaw_shift_max, self.pwm_reserve, self.pending,
-                 self.landing, self.goal_xyz.tobytes(), tuple(self.queue[:1]))  # fmt: skip
+        asked = (self.revision, self.spec, self.gamma, self.yaw_shift_max, self.pwm_reserve,
+                 self.pending, self.landing, self.goal_xyz.tobytes(),
+                 tuple(self.queue[:1]))  # fmt: skip
         if asked == self._beside_asked:
             return
+        if self._beside is not None:  # not wanted any more: not started, if it has not been
+            self._beside[1].cancel()
         self._beside_asked, self._beside = asked, None
         if self.pending:
             goal, from_s = self.goal_xyz, max(self.rest_at_s(), self.spec.start_at_s)
@@ -385,7 +388,10 @@ class Mission:
         self.revision += 1
 
     def adopt(self, plan: Plan, t_s: float, why: str) -> Event:
-        self.replace_from(t_s, (Segment(plan.trajectory.t0_s, plan.trajectory),))
+        """Fly ``plan`` from its start: now, or (a plan made beside the loop from the
+        reference ahead) later, the reference until then kept as it was planned from."""
+        start_s = max(t_s, plan.trajectory.t0_s)
+        self.replace_from(start_s, (Segment(plan.trajectory.t0_s, plan.trajectory),))
         c = plan.certificate
         return Event(
             t_s, EventKind.PLAN, f"plan ({why}): t_f {c.t_f_s:.3f}s, binding {c.binding}", c

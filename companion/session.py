@@ -87,7 +87,8 @@ class Session:
         self._step_ms = round(sc.model.control_period_s * 1000)  # one lockstep answer each
         self._heartbeat_steps = round(HEARTBEAT_S / sc.model.control_period_s)
         self.frames = {"plant_rx": 0, "plant_tx": 0}
-        self._planning: list[tuple[Future[Event], Pending]] = []  # goals planned beside the loop
+        # requests planned beside the loop, with their place among the ones polled with them
+        self._planning: list[tuple[Future[Event], Pending, int]] = []
         self.last_summary: dict[str, Any] | None = None
         # state in hand -> command sent, per period: a histogram, so that memory stays flat
         self._latency_us = [0] * LATENCY_BINS_US
@@ -214,27 +215,28 @@ class Session:
         """The ground-station port's heartbeat (with the plant's) and its requests."""
         if self.gcs is not None and heartbeat:
             self.gcs.heartbeat()
-        if any(a.done() for a, _ in self._planning):
-            done = [(a, p) for a, p in self._planning if a.done()]
-            self._planning = [(a, p) for a, p in self._planning if not a.done()]
-            for a, p in done:
-                self._reply(a.result(), p)
+        if any(a.done() for a, _, _ in self._planning):
+            done = [(a, p, k) for a, p, k in self._planning if a.done()]
+            self._planning = [(a, p, k) for a, p, k in self._planning if not a.done()]
+            for a, p, k in done:
+                self._reply(a.result(), p, k)
         if self.gcs is not None and step % GCS_POLL_STEPS == 0:
-            for pending in self.gcs.poll():
+            for k, pending in enumerate(self.gcs.poll()):
                 if isinstance(pending, Refusal):
                     self._event(pending.text)
                     continue
                 answer = self.core.request(t_s, pending.request)
                 if isinstance(answer, Future):  # planned beside the loop: answered once in
-                    self._planning.append((answer, pending))
+                    self._planning.append((answer, pending, k))
                 else:
-                    self._reply(answer, pending)
+                    self._reply(answer, pending, k)
 
-    def _reply(self, event: Event, pending: Pending) -> None:
-        """A request's answer: recorded (SPEC 7.4), then sent to the ground station."""
+    def _reply(self, event: Event, pending: Pending, index: int) -> None:
+        """A request's answer: recorded (SPEC 7.4) with its place among the requests polled
+        with it (the replay asks them in that order), then sent to the ground station."""
         if self.recorder is not None:
             record_request(
-                self.recorder, self.log_ns(), self._t_ms * 1_000_000, event, pending.request
+                self.recorder, self.log_ns(), self._t_ms * 1_000_000, event, pending.request, index
             )
         pending.reply(event)
 

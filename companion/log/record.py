@@ -23,16 +23,21 @@ def record_step(rec: Recorder, log_ns: int, pub_ns: int, out: StepOutput, x: np.
         rec.json("decision", decision_record(e, e.kind.value), log_ns, pub_ns)
 
 
-def record_request(rec: Recorder, log_ns: int, pub_ns: int, event: Event, request: Request) -> None:
+def record_request(
+    rec: Recorder, log_ns: int, pub_ns: int, event: Event, request: Request, index: int = 0
+) -> None:
     """A ground station's request, as it arrived: a goal as ``goal_request`` (with
-    ``goal_ned_m``), anything else as ``gcs_request`` (with ``request``); the answer's
-    certificate is recorded with ``event`` itself, which the next step's decisions carry."""
+    ``goal_ned_m``), anything else as ``gcs_request`` (with ``request``), both with
+    ``request_index``, its place among the requests polled in its period (one planned
+    beside the loop is recorded when answered, after those answered at once); the
+    answer's certificate is recorded with ``event`` itself, which the next step's
+    decisions carry."""
     answer = replace(event, certificate=None)
     if isinstance(request, GoTo):
         record = decision_record(answer, "goal_request", request.goal_ned_m)
     else:
         record = {**decision_record(answer, "gcs_request"), "request": to_record(request)}
-    rec.json("decision", record, log_ns, pub_ns)
+    rec.json("decision", {**record, "request_index": index}, log_ns, pub_ns)
 
 
 def decision_record(

@@ -90,7 +90,7 @@ def rerun(
     assembler = StateAssembler()
     recorded_cmds: dict[int, tuple[int, ...]] = {}
     recorded_events: dict[float, list[str]] = {}
-    requests: dict[float, list[Request]] = {}
+    asked: list[dict[str, Any]] = []  # the ground station's requests, as recorded
     plant_frames = []
     for m in messages(
         log, ("/mavlink/plant_to_companion", "/mavlink/companion_to_plant", "/companion/decision")
@@ -98,14 +98,7 @@ def rerun(
         if m.topic == "/companion/decision":
             d = m.json()
             if d["kind"] in ("goal_request", "gcs_request"):
-                found = GOAL_BESIDE.search(d["text"])  # planned beside the loop: asked earlier
-                asked = float(found.group(2)) if found else d["t_s"]
-                request = (
-                    GoTo(tuple(d["goal_ned_m"]))
-                    if d["kind"] == "goal_request"
-                    else from_record(d["request"])
-                )
-                requests.setdefault(asked, []).append(request)
+                asked.append(d)
             else:  # by the period that carried it (a request's answer: the next one)
                 recorded_events.setdefault(m.publish_ns // 1_000_000 / 1000.0, []).append(d["text"])
         elif m.topic == "/mavlink/companion_to_plant":
@@ -114,6 +107,7 @@ def rerun(
                     recorded_cmds.setdefault(msg.time_usec, tuple(getattr(msg, k) for k in MOTORS))
         else:
             plant_frames.append(m.data)
+    requests = requests_by_period(asked)
     diffs: list[Difference] = []
     last_ms, step, events = -1, 0, 0
     for frame in plant_frames:
@@ -142,6 +136,23 @@ def rerun(
     if missing > 0 and len(diffs) < max_differences:
         diffs.append(Difference(step, last_ms / 1000.0, "steps", len(recorded_cmds), step))
     return Comparison(step, events, diffs)
+
+
+def requests_by_period(records: list[dict[str, Any]]) -> dict[float, list[Request]]:
+    """The recorded requests (``goal_request``, ``gcs_request`` records, in log order) by
+    the period they were asked in, each period's in the order they were polled: one planned
+    beside the loop is recorded when answered ("asked at A"), after those polled with it
+    and answered at once (``request_index``; a log without it keeps the log's order)."""
+    out: dict[float, list[tuple[int, Request]]] = {}
+    for d in records:
+        found = GOAL_BESIDE.search(d["text"])
+        at_s = float(found.group(2)) if found else d["t_s"]
+        kind = d["kind"]
+        request = (
+            GoTo(tuple(d["goal_ned_m"])) if kind == "goal_request" else from_record(d["request"])
+        )
+        out.setdefault(at_s, []).append((d.get("request_index", 0), request))
+    return {t: [r for _, r in sorted(rs, key=lambda ir: ir[0])] for t, rs in out.items()}
 
 
 BESIDE = re.compile(r"\[on the state at (\d+\.\d+)s, in force \d+\.\d+s later\]$")

@@ -467,7 +467,7 @@ def test_a_goal_is_planned_beside_the_loop_from_the_reference_ahead() -> None:
     ("asks", "finish_at", "why"),
     [
         ({12.0: GOAL_NED}, 12.4, "planned too late (0.155 s after its start)"),
-        ({6.0: GOAL_NED}, 6.6, "changed while it was planned"),  # t_r came in between
+        ({6.0: GOAL_NED}, 6.6, "the bounds changed while it was planned"),  # the diagnosis
         (
             {12.0: GOAL_NED, 12.05: (-1.2, 0.0, -0.5)},
             12.1,
@@ -589,3 +589,47 @@ def test_a_mission_start_planned_for_a_mission_since_replaced_is_refused() -> No
     answer = answers[14.01].result()
     assert answer.kind is EventKind.REQUEST_REFUSED and answer in events
     assert answer.text.startswith("mission start refused: the mission changed while it was")
+
+
+def test_the_reference_until_a_goal_starts_is_kept_as_it_was_planned_from() -> None:
+    """Asked at 10.2 s: the paper's move after its stop (t_r2 10.426 s) starts before the
+    goal's plan does (10.45 s), and the plan starts from that move's state."""
+    core, answers, _ = fly_asking(HeldSearches(), {10.2: GoTo(GOAL_NED)}, 10.2, 10.5)
+    answer = answers[10.2].result()
+    assert answer.kind is EventKind.GOAL_ACCEPTED and answer.t_s == 10.205
+    starts = [s.t0_s for s in core.mission.segments]
+    assert starts == sorted(starts) and starts[-1] == 10.45 and 10.4 < starts[-2] < 10.45
+    before, after = core.mission.reference_at(10.45 - 1e-9), core.mission.reference_at(10.45)
+    np.testing.assert_allclose(before, after, atol=1e-5)  # position to snap: no step
+    assert np.max(np.abs(before[1:])) > 1e-4  # moving there: the paper's move was kept
+
+
+@pytest.mark.parametrize(
+    ("asks", "why"),
+    [
+        ({6.42: GoTo(GOAL_NED)}, "goal refused: the reference changed while it was planned"),
+        ({3.0: GoTo(GOAL_NED), 3.01: Terminate()}, "goal refused: the motors are stopped"),
+    ],
+)
+def test_a_goal_whose_flight_changed_while_it_was_planned_is_refused(
+    asks: dict[float, Request], why: str
+) -> None:
+    """At 6.42 s (t_r, the bounds of (30) already in force) the decision's re-plan comes
+    in before the goal's plan does; at 3.01 s the motors are cut."""
+    first = min(asks)
+    _, answers, events = fly_asking(HeldSearches(), asks, first + 0.01, first + 0.05)
+    answer = answers[first].result()
+    assert answer.kind is EventKind.GOAL_REFUSED and answer in events
+    assert answer.text.startswith(why), answer.text
+
+
+def test_a_landing_asked_while_a_goal_is_planned_lands() -> None:
+    """Landing, then a goal (which would end the landing) and a landing again before the
+    goal's plan is in: the last word is the landing's, as in lockstep."""
+    held = HeldSearches()
+    asks: dict[float, Request] = {3.0: Land(), 3.2: GoTo(GOAL_NED), 3.21: Land()}
+    watch = lambda core: held.finish() if core._last_t_s == 3.0 else None  # noqa: E731
+    core, answers, _ = fly_asking(held, asks, 3.3, 3.4, watch)
+    assert answers[3.2].result().text.startswith("goal refused: superseded by a later request")
+    assert answers[3.21].result().text.startswith("landing already under way")
+    assert core.mission.landing
