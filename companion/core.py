@@ -109,7 +109,7 @@ FORECAST_DT_S = 0.01  # grid of the feedback forecast at t_r
 FORECAST_SETTLE_S = 2.0  # the forecast runs on this long after the reference comes to rest
 FORECAST_MAX_S = 20.0
 Planned = GoTo | Land | StartRoute  # the requests that are planned beside the loop in real time
-SUPERSEDED = "superseded by a later request"  # a goal or landing still being planned
+SUPERSEDED = "superseded by a later request"  # a request still being planned
 GOAL_LEAD_S = 0.25  # real time: a goal is planned beside the loop from the reference this far on
 MAX_INTEGRATION_STEP_S = 0.05  # a gap in the telemetry never winds the integrators up further
 LANDED_M = 0.05  # a landing's reference at rest and the vehicle this low: motors stop
@@ -200,7 +200,7 @@ class CompanionCore:
         self.scenario = scenario
         self.searches = searches
         self._search: _Search | None = None
-        self._goal: _Goal | None = None  # a ground station's goal being planned beside the loop
+        self._goal: _Goal | None = None  # a ground station's request being planned beside the loop
         self.params = scenario.model
         self.mode = scenario.mode
         self.mission = Mission(scenario.model, scenario.mission, scenario.replan.pwm_reserve)
@@ -247,8 +247,8 @@ class CompanionCore:
         if est.reset is not None:
             events.append(Event(t_s, EventKind.ESTIMATOR_RESET, f"FDD reset: {est.reset}"))
         events.extend(self._link_events(t_s))
-        # a ground station's goal or landing first: asked after the decision's search began,
-        # it is the later wish, and the decision, made on the reference it replaces, is dropped
+        # a ground station's request first: asked after the decision's search began, it is
+        # the later wish, and the decision, made on the reference it replaces, is dropped
         if self._goal is not None and self._goal.plan.done():
             events.append(self._take_goal(t_s, self._goal))
         if self._search is not None and self._search.future.done():
@@ -704,6 +704,7 @@ class CompanionCore:
     def _goal_beside(self, t_s: float, req: Planned) -> Future[Event]:
         assert self.searches is not None
         if self._goal is not None:  # the latest request is the one wanted
+            self._goal.plan.cancel()  # not planned at all if it has not started
             self.report(self._goal.answered(_refusal(t_s, self._goal.request, SUPERSEDED)))
         m, from_s = self.mission, t_s + GOAL_LEAD_S
         now, limits = m.reference_at(from_s), m.limits()

@@ -45,8 +45,11 @@ class HeldSearches(Executor):
         return future
 
     def finish(self) -> None:
-        """As a thread would: the answer, or whatever the search raises, into its future."""
+        """As a thread would: the answer, or whatever the search raises, into its future
+        (one cancelled before it started is not run)."""
         for future, fn, args in self.waiting:
+            if not future.set_running_or_notify_cancel():
+                continue
             try:
                 future.set_result(fn(*args))
             except Exception as exc:
